@@ -30,6 +30,7 @@ class Dataset:
     manuals: list[Manual] = field(default_factory=list)
     scenes: dict[str, Scene] = field(default_factory=dict)
     description: str = ""
+    extras: dict[str, object] = field(default_factory=dict)  # loader-specific metadata (see each loader)
 
     def __post_init__(self) -> None:
         check_unique([p.pair_id for p in self.pairs], f"{self.name}: pairs")
