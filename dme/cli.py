@@ -1,0 +1,146 @@
+"""The ``dme`` console script: one entry point per job over one core.
+
+dme evaluate --dataset robobarista-derived --method all-baselines --out runs/pack
+dme evaluate --dataset synthetic --method lang-nn --method grid-nn
+dme dtw-matrix --dataset robobarista-derived          # all-pairs DTW-MT, cached
+dme train ...        dme build-index ...        dme serve ...      (see ``dme COMMAND --help``)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from dme.data.dataset import DATASET_NAMES, Dataset, load_dataset
+
+ALL_BASELINES = ("chance", "oracle", "lang-nn", "grid-nn", "lang-grid-nn")
+
+
+def _add_dataset_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dataset", choices=DATASET_NAMES, default="synthetic", help="which dataset (default: synthetic)")
+    p.add_argument("--data-path", default=None, help="dataset location (default: the dataset's own default)")
+    p.add_argument("--synthetic-seed", type=int, default=0, help="seed of the synthetic generator")
+    p.add_argument("--synthetic-objects", type=int, default=None, help="objects in the synthetic set (default ~115)")
+
+
+def dataset_from_args(args: argparse.Namespace) -> Dataset:
+    options: dict[str, Any] = {}
+    if args.dataset == "synthetic":
+        options["seed"] = args.synthetic_seed
+        if args.synthetic_objects:
+            options["n_objects"] = args.synthetic_objects
+    t = time.perf_counter()
+    ds = load_dataset(args.dataset, args.data_path, **options)
+    print(f"loaded {json.dumps(ds.summary())} in {time.perf_counter() - t:.1f} s", file=sys.stderr)
+    return ds
+
+
+def method_factory(name: str, seed: int = 0) -> Callable[[], Any]:
+    """A zero-argument factory for a method by name (a fresh instance per fold)."""
+    from dme.evaluation.baselines import BASELINES, make_baseline
+
+    if name in BASELINES:
+        return lambda: make_baseline(name, seed=seed)
+    from dme.model.method import make_method  # trained methods: dme, dme-*, sung2015
+
+    return lambda: make_method(name, seed=seed)
+
+
+def expand_methods(names: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    for n in names:
+        for m in ALL_BASELINES if n == "all-baselines" else (n,):
+            if m not in out:
+                out.append(m)
+    return out
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from dme.evaluation.protocol import ProtocolConfig
+    from dme.evaluation.report import markdown_table, write_report
+    from dme.evaluation.run import evaluate
+
+    ds = dataset_from_args(args)
+    names = expand_methods(args.method or ["all-baselines"])
+    config = ProtocolConfig(seed=args.seed, folds=tuple(args.fold) if args.fold else None)
+    result = evaluate(ds, [method_factory(n, args.seed) for n in names], config, progress=not args.quiet)
+    table = markdown_table(result)
+    print(table)
+    out = args.out or f"runs/evaluate-{ds.name}"
+    paths = write_report(result, out)
+    print("wrote " + ", ".join(str(p) for p in paths.values()), file=sys.stderr)
+    return 0
+
+
+def cmd_dtw_matrix(args: argparse.Namespace) -> int:
+    from dme.evaluation.protocol import dataset_dtw_matrix
+
+    ds = dataset_from_args(args)
+    t = time.perf_counter()
+    m = dataset_dtw_matrix(ds, progress=True)
+    n = m.shape[0]
+    print(f"all-pairs DTW-MT over {n} trajectories ({n * (n - 1) // 2} pairs) in {time.perf_counter() - t:.2f} s")
+    return 0
+
+
+def _delegate(module: str, func: str) -> Callable[[argparse.Namespace, list[str]], int]:
+    """Sub-commands owned by other layers take their own argv (``dme train --help`` shows their options)."""
+
+    def run(_: argparse.Namespace, rest: list[str]) -> int:
+        import importlib
+
+        return int(getattr(importlib.import_module(module), func)(rest) or 0)
+
+    return run
+
+
+DELEGATED = {
+    "train": ("dme.model.train", "main", "train the DME model (or a variant) and write a checkpoint"),
+    "build-index": ("index_builder.cli", "main", "embed a trajectory library into a FAISS artifact"),
+    "serve": ("service.cli", "main", "start the REST inference service"),
+    "evaluate-segmentation": ("dme.segmentation.evaluate", "main", "Table II on synthetic scenes"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dme", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    ev = sub.add_parser("evaluate", help="cross-validate methods and write the Table I report")
+    _add_dataset_args(ev)
+    ev.add_argument(
+        "--method",
+        action="append",
+        help="method name (repeatable): chance, oracle, lang-nn, grid-nn, lang-grid-nn, all-baselines, "
+        "dme, dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015 (default: all-baselines)",
+    )
+    ev.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
+    ev.add_argument("--seed", type=int, default=0, help="seed of the validation split and of the methods")
+    ev.add_argument("--out", default=None, help="output directory (default runs/evaluate-DATASET)")
+    ev.add_argument("--quiet", action="store_true", help="no progress output")
+    ev.set_defaults(func=cmd_evaluate)
+
+    dm = sub.add_parser("dtw-matrix", help="compute (and cache) the all-pairs DTW-MT matrix of a dataset")
+    _add_dataset_args(dm)
+    dm.set_defaults(func=cmd_dtw_matrix)
+
+    for name, (_, _, help_text) in DELEGATED.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED:
+        module, func, _ = DELEGATED[argv[0]]
+        return _delegate(module, func)(argparse.Namespace(), argv[1:])
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,130 @@
+"""The baselines of Table I that need no training: chance, oracle and nearest-neighbour transfer.
+
+* ``chance`` — a random pool trajectory; scored by its *expected* DTW-MT over the whole pool (and the share
+  of the pool under each threshold), so it has no sampling noise. Its recorded pick is one seeded draw.
+* ``oracle`` — the pool trajectory closest to the target by DTW-MT: the upper bound of any transfer method.
+* ``lang-nn`` / ``grid-nn`` / ``lang-grid-nn`` — the training pair most similar to the test pair by cosine
+  similarity of bags of words, of coarse 10³ grids, or of both summed; the pick is the medoid of that pair's
+  pool demos. When several training pairs tie for the highest similarity (common for identical instructions),
+  the pick is the medoid of all their demos together, so the result does not depend on data order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dme.evaluation.protocol import FoldSplit, pair_target
+from dme.features import bag_of_words, coarse_grids, training_vocabulary
+
+TIE_TOLERANCE = 1e-9
+
+
+def _cosine_rows(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, np.float64)
+    n = np.linalg.norm(a, axis=1, keepdims=True)
+    return np.divide(a, n, out=np.zeros_like(a), where=n > 0)
+
+
+def _target_rows(split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+    out = []
+    for p in pair_ids:
+        t = pair_target(split.dataset, split.dtw, p)
+        if t is None:
+            raise ValueError(f"pair {p} has no target (fewer than 2 crowd demos and no expert)")
+        out.append(t)
+    return np.asarray(out, np.int64)
+
+
+@dataclass
+class ChanceMethod:
+    name: str = "chance"
+    seed: int = 0
+
+    def fit(self, split: FoldSplit) -> None:
+        pass
+
+    def predict(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        rng = np.random.default_rng([self.seed, split.fold])
+        return rng.choice(split.pool, size=len(pair_ids))
+
+    def expected_dtw(self, split: FoldSplit, targets: np.ndarray) -> np.ndarray:
+        """(n_targets, n_pool) DTW-MT of every pool trajectory: chance is scored by averaging over it."""
+        return split.dtw[np.ix_(targets, split.pool)]
+
+
+@dataclass
+class OracleMethod:
+    name: str = "oracle"
+
+    def fit(self, split: FoldSplit) -> None:
+        pass
+
+    def predict(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        targets = _target_rows(split, pair_ids)
+        d = split.dtw[np.ix_(targets, split.pool)]
+        return split.pool[np.argmin(d, axis=1)]
+
+
+@dataclass
+class NearestNeighbourMethod:
+    """Transfer from the most similar training pair by language, point cloud, or both (cosine, summed)."""
+
+    modality: str = "lang-grid"  # "lang", "grid" or "lang-grid"
+    name: str = ""
+    _train_pairs: list[int] = field(default_factory=list, repr=False)
+    _lang: np.ndarray | None = field(default=None, repr=False)
+    _grid: np.ndarray | None = field(default=None, repr=False)
+    _vocab: object = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.modality not in ("lang", "grid", "lang-grid"):
+            raise ValueError(f"unknown modality {self.modality!r}; choose lang, grid or lang-grid")
+        self.name = self.name or f"{self.modality}-nn"
+
+    def _features(self, split: FoldSplit, pair_ids: Sequence[int]) -> tuple[np.ndarray | None, np.ndarray | None]:
+        ds = split.dataset
+        lang = _cosine_rows(bag_of_words(ds, self._vocab, pair_ids)) if "lang" in self.modality else None  # type: ignore[arg-type]
+        grid = _cosine_rows(coarse_grids(ds, pair_ids)) if "grid" in self.modality else None
+        return lang, grid
+
+    def fit(self, split: FoldSplit) -> None:
+        pool = set(split.pool.tolist())
+        self._train_pairs = [p for p in split.train_pairs if any(r in pool for r in split.demos_of(p))]
+        self._vocab = training_vocabulary(split.dataset, self._train_pairs)
+        self._lang, self._grid = self._features(split, self._train_pairs)
+
+    def similarity(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        """(len(pair_ids), n_train_pairs) summed cosine similarities."""
+        lang, grid = self._features(split, pair_ids)
+        sim = np.zeros((len(pair_ids), len(self._train_pairs)))
+        if lang is not None:
+            sim += lang @ self._lang.T  # type: ignore[union-attr]
+        if grid is not None:
+            sim += grid @ self._grid.T  # type: ignore[union-attr]
+        return sim
+
+    def predict(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        sim = self.similarity(split, pair_ids)
+        pool = set(split.pool.tolist())
+        picks = []
+        for row in sim:
+            best = np.nonzero(row >= row.max() - TIE_TOLERANCE)[0]
+            rows = [r for i in best for r in split.demos_of(self._train_pairs[i]) if r in pool]
+            picks.append(split.medoid(rows))
+        return np.asarray(picks, np.int64)
+
+
+BASELINES = ("chance", "oracle", "lang-nn", "grid-nn", "lang-grid-nn")
+
+
+def make_baseline(name: str, seed: int = 0) -> ChanceMethod | OracleMethod | NearestNeighbourMethod:
+    if name == "chance":
+        return ChanceMethod(seed=seed)
+    if name == "oracle":
+        return OracleMethod()
+    if name in ("lang-nn", "grid-nn", "lang-grid-nn"):
+        return NearestNeighbourMethod(modality=name.removesuffix("-nn"))
+    raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINES)}")

@@ -1,0 +1,122 @@
+"""The Table-I harness on a tiny hand-built dataset with a hand-made DTW-MT matrix."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dme.data.dataset import Dataset
+from dme.data.types import Demonstration, Instruction, Pair, Trajectory
+from dme.evaluation.baselines import ChanceMethod, NearestNeighbourMethod, OracleMethod
+from dme.evaluation.protocol import ProtocolConfig, make_splits, pair_target
+from dme.evaluation.report import markdown_table, write_report
+from dme.evaluation.run import evaluate
+
+MOTIONS = ("push down", "pull up")
+
+
+def _traj(x: float) -> Trajectory:
+    return Trajectory(np.zeros(2, np.int8), np.array([[x, 0, 0], [x, 0, 0.01]]), np.tile([0, 0, 0, 1.0], (2, 1)))
+
+
+def tiny_dataset(n_objects: int = 20, demos: int = 3) -> tuple[Dataset, np.ndarray]:
+    """Each object has a 'lever' pair; motion = object parity; shape (grid) encodes the motion on half the
+    objects only, the words on the other half — so each single-modality NN is wrong somewhere."""
+    rng = np.random.default_rng(0)
+    pairs, dem, motion_of_demo = [], [], []
+    folds = {f"obj{i:03d}": i % 5 + 1 for i in range(n_objects)}
+    for i in range(n_objects):
+        m = i % 2
+        grid = np.zeros((10, 10, 10), np.float32)
+        grid[5, 5, 5] = 1
+        grid[m * 9, 0, 0] = 1  # the shape tells the motion
+        pairs.append(Pair(i, f"obj{i:03d}", Instruction(f"{MOTIONS[m]} the lever"), grid=grid))
+        for k in range(demos):
+            dem.append(Demonstration(f"d{i}-{k}", i, _traj(float(rng.normal()))))
+            motion_of_demo.append(m)
+    ds = Dataset("tiny", folds, pairs, dem)
+    mo = np.array(motion_of_demo)
+    n = len(dem)
+    dtw = np.where(mo[:, None] == mo[None, :], 5.0, 30.0) + rng.uniform(0, 1, (n, n))
+    dtw = (dtw + dtw.T) / 2
+    np.fill_diagonal(dtw, 0)
+    return ds, dtw
+
+
+def test_splits_are_disjoint_and_pool_is_training_only() -> None:
+    ds, dtw = tiny_dataset()
+    splits = make_splits(ds, ProtocolConfig(seed=1), dtw)
+    assert [s.fold for s in splits] == [1, 2, 3, 4, 5]
+    seen_test: set[str] = set()
+    for s in splits:
+        assert not (s.train_objects & s.test_objects) and not (s.val_objects & s.test_objects)
+        assert not (s.train_objects & s.val_objects) and len(s.val_objects) >= 1
+        assert s.train_objects | s.val_objects | s.test_objects == set(ds.folds)
+        pool_objects = {ds.pair_by_id[ds.demos[r].pair_id].object_id for r in s.pool}
+        assert pool_objects == set(s.train_objects)
+        seen_test |= s.test_objects
+    assert seen_test == set(ds.folds)
+    # seeded: same seed gives the same validation objects, another seed may not
+    again = make_splits(ds, ProtocolConfig(seed=1), dtw)
+    assert [s.val_objects for s in again] == [s.val_objects for s in splits]
+
+
+def test_medoid_target_is_least_summed_distance() -> None:
+    ds, dtw = tiny_dataset()
+    rows = ds.crowd_demos_of[3]
+    expected = rows[int(np.argmin([sum(dtw[r, q] for q in rows) for r in rows]))]
+    assert pair_target(ds, dtw, 3) == expected
+
+
+def test_chance_is_pool_expectation_and_oracle_is_lower_bound() -> None:
+    ds, dtw = tiny_dataset()
+    res = evaluate(ds, [ChanceMethod(), OracleMethod(), NearestNeighbourMethod("lang")], ProtocolConfig(), dtw, False)
+    splits = make_splits(ds, ProtocolConfig(), dtw)
+    expected = np.mean([dtw[np.ix_(s.test_targets, s.pool)].mean() for s in splits])
+    assert res.methods["chance"].aggregate("dtw_per_instruction")[0] == pytest.approx(expected)
+    o = res.methods["oracle"].aggregate("dtw_per_instruction")[0]
+    assert o <= res.methods["lang-nn"].aggregate("dtw_per_instruction")[0] + 1e-12
+    for p in res.methods["oracle"].predictions:  # oracle pick = best in pool for that target
+        assert p["dtw_mt"] == p["dtw_mt_of_pick"]
+
+
+def test_nearest_neighbour_modalities() -> None:
+    ds, dtw = tiny_dataset()
+    res = evaluate(
+        ds,
+        [NearestNeighbourMethod("lang"), NearestNeighbourMethod("grid"), NearestNeighbourMethod("lang-grid")],
+        ProtocolConfig(),
+        dtw,
+        False,
+    )
+    # words and shapes both determine the motion here: every NN transfers a same-motion demo
+    for name in ("lang-nn", "grid-nn", "lang-grid-nn"):
+        assert res.methods[name].aggregate("accuracy")[0] == 100.0
+
+
+def test_language_nn_fails_when_words_are_ambiguous() -> None:
+    ds, dtw = tiny_dataset()
+    # same words for every pair: language carries no information, the grid still does
+    pairs = [Pair(p.pair_id, p.object_id, Instruction("operate the lever"), grid=p.grid) for p in ds.pairs]
+    ds2 = Dataset("tiny2", ds.folds, pairs, ds.demos)
+    res = evaluate(ds2, [NearestNeighbourMethod("lang"), NearestNeighbourMethod("grid")], ProtocolConfig(), dtw, False)
+    assert res.methods["grid-nn"].aggregate("accuracy")[0] == 100.0
+    assert res.methods["lang-nn"].aggregate("accuracy")[0] < 100.0
+
+
+def test_report_files(tmp_path) -> None:
+    ds, dtw = tiny_dataset()
+    res = evaluate(ds, [ChanceMethod(), NearestNeighbourMethod("grid")], ProtocolConfig(), dtw, False)
+    paths = write_report(res, tmp_path)
+    report = json.loads(paths["json"].read_text())
+    preds = report["methods"]["grid-nn"]["predictions"]
+    assert len(preds) == sum(f["n_test_pairs"] for f in report["methods"]["grid-nn"]["folds"])
+    # anyone can re-score: the recorded DTW-MT is the matrix entry of (target, pick)
+    idx = ds.demo_index
+    for p in preds:
+        assert p["dtw_mt"] == pytest.approx(dtw[idx[p["target_demo_id"]], idx[p["picked_demo_id"]]])
+    assert paths["plot"].stat().st_size > 1000
+    table = markdown_table(res)
+    assert "| chance |" in table and "27.8 ± 0.6" in table
