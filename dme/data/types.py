@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 QUATERNION_TOLERANCE = 1e-3  # |‖q‖ − 1| allowed before a quaternion is called non-unit
+_UNIT_EXACT = 4 * np.finfo(np.float64).eps  # |‖q‖ − 1| below which a quaternion is kept as it is
 
 
 class DataError(ValueError):
@@ -45,7 +46,8 @@ class Gripper(IntEnum):
             key = value.strip().lower()
             if key in _GRIPPER_ALIASES:
                 return _GRIPPER_ALIASES[key]
-        raise DataError(f"{field_name}: unknown gripper state {value!r}; expected one of open, closed, holding")
+        shown = value.item() if isinstance(value, np.generic) else value  # 'grab', not np.str_('grab')
+        raise DataError(f"{field_name}: unknown gripper state {shown!r}; expected one of open, closed, holding")
 
     @property
     def label(self) -> str:
@@ -63,7 +65,7 @@ _GRIPPER_ALIASES = {
 
 def _finite_array(value: Any, shape: tuple[int | None, ...], field_name: str, dtype: Any = np.float64) -> np.ndarray:
     try:
-        arr = np.asarray(value, dtype=dtype)
+        arr = np.array(value, dtype=dtype)  # a copy: never alias (or freeze) the caller's array
     except (TypeError, ValueError) as exc:
         raise DataError(f"{field_name}: not numeric ({exc})") from None
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
@@ -74,15 +76,16 @@ def _finite_array(value: Any, shape: tuple[int | None, ...], field_name: str, dt
     return arr
 
 
-def _unit_quaternions(q: np.ndarray, field_name: str) -> np.ndarray:
+def _unit_quaternions(q: np.ndarray, field_name: str, indexed: bool = True) -> np.ndarray:
     norms = np.linalg.norm(q, axis=-1)
     bad = np.nonzero(np.abs(norms - 1.0) > QUATERNION_TOLERANCE)[0]
     if bad.size:
         i = int(bad[0])
-        raise DataError(
-            f"{field_name}[{i}]: quaternion norm {norms[i]:.6g} is not 1 (unit quaternion in xyzw order expected)"
-        )
-    return q / norms[..., None]
+        where = f"{field_name}[{i}]" if indexed else field_name
+        raise DataError(f"{where}: quaternion norm {norms[i]:.6g} is not 1 (unit quaternion in xyzw order expected)")
+    # leave rows already unit to rounding untouched, so normalising is idempotent (to_dicts round-trips exactly)
+    scale = np.where(np.abs(norms - 1.0) <= _UNIT_EXACT, 1.0, norms)
+    return q / scale[..., None]
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,7 @@ class Waypoint:
         object.__setattr__(self, "gripper", Gripper.parse(self.gripper, "waypoint.gripper"))
         object.__setattr__(self, "position", _finite_array(self.position, (3,), "waypoint.position"))
         q = _finite_array(self.orientation, (4,), "waypoint.orientation")
-        object.__setattr__(self, "orientation", _unit_quaternions(q[None], "waypoint.orientation")[0])
+        object.__setattr__(self, "orientation", _unit_quaternions(q[None], "waypoint.orientation", indexed=False)[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +112,9 @@ class Trajectory:
     orientations: np.ndarray
 
     def __post_init__(self) -> None:
+        raw = self.positions
+        if (isinstance(raw, list | tuple) and not raw) or (isinstance(raw, np.ndarray) and raw.size == 0):
+            raise DataError("trajectory: has no waypoints (at least one is required)")
         pos = _finite_array(self.positions, (None, 3), "trajectory.positions")
         n = pos.shape[0]
         if n == 0:
@@ -222,8 +228,12 @@ class Instruction:
                 raise DataError("instruction.text: empty instruction")
             if not self.tokens:
                 object.__setattr__(self, "tokens", tuple(tokenize(self.text)))
+        if isinstance(self.tokens, str):
+            raise DataError("instruction.tokens: expected a sequence of words, got a string")
         if not self.tokens:
             raise DataError("instruction: neither text nor tokens given")
+        if not all(isinstance(t, str) and t for t in self.tokens):
+            raise DataError("instruction.tokens: every token must be a non-empty string")
         object.__setattr__(self, "tokens", tuple(self.tokens))
 
 

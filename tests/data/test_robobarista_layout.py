@@ -153,7 +153,7 @@ TRAJ = "obj001/user_input/aaaa0001-0000-0000-0000-000000000001_1"
         ('"open wide"', r":3: action 'open wide' takes no options"),
         ("[1, 2, 3]", r":3: a waypoint must be a list"),
         ("[0, 0, 0, 0, 0, 0, 'x']", r":3: waypoint values must be numbers"),
-        ("[0, 0, 0, 0, 0, 0, 2]", r":3: waypoint\[1\]\.orientation\[0\]: quaternion norm 2"),
+        ("[0, 0, 0, 0, 0, 0, 2]", r":3: waypoint\[1\]\.orientation: quaternion norm 2 is not 1"),
         ("[0, 0, nan, 0, 0, 0, 1]", r":3: not a quoted action"),  # nan is a name, not a literal
         ("[0, 0, 1e999, 0, 0, 0, 1]", r":3: waypoint\[1\]\.position: contains NaN or infinite"),
     ],
