@@ -1,0 +1,211 @@
+"""The published artifact: a directory the service loads whole or not at all.
+
+Layout (every file listed with its size and sha256 in ``manifest.json``, written last)::
+
+    manifest.json      format version, artifact version id, package versions, build config, counts, files
+    library.npz/json   the trajectory library (index_builder.library)
+    index.faiss        the FAISS index (faiss.write_index)
+    model/             a copy of the DME checkpoint directory
+    segments/          the training-segment database for segment ranking (when dme.segmentation is available)
+
+Publishing (:func:`publish`) writes into a temporary directory beside the target, fsyncs every file and
+directory, then renames it into place; an existing artifact at the target is moved aside first and removed
+afterwards, so a reader sees the old complete artifact, nothing, or the new complete one — never a mix.
+Loading (:func:`load_artifact`) verifies the manifest first: a missing manifest (partial), a wrong format
+version, a missing file or a sha256 mismatch (corruption) raises :class:`ArtifactError` naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import faiss
+import numpy as np
+
+from index_builder.faiss_index import IndexConfig, set_search_params
+from index_builder.library import Library
+
+ARTIFACT_FORMAT_VERSION = 1
+MANIFEST = "manifest.json"
+INDEX_FILE = "index.faiss"
+MODEL_DIR = "model"
+SEGMENTS_DIR = "segments"
+
+
+class ArtifactError(RuntimeError):
+    """An artifact that must not be served; the message names the file and what to do."""
+
+
+def sha256_file(path: Path, chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def fsync_path(path: Path) -> None:
+    """fsync a file or a directory (directories: so renames and new entries are durable)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def list_files(root: Path) -> list[str]:
+    """Every regular file under ``root`` as a POSIX relative path, sorted, the manifest excluded."""
+    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file() and p.name != MANIFEST)
+
+
+def write_manifest(root: Path, info: dict[str, Any]) -> dict[str, Any]:
+    """Hash every file under ``root``, add the file table and the artifact version id, write ``manifest.json``."""
+    files = {rel: {"size": (root / rel).stat().st_size, "sha256": sha256_file(root / rel)} for rel in list_files(root)}
+    digest = hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()
+    manifest = {
+        "format_version": ARTIFACT_FORMAT_VERSION,
+        "artifact_version": f"{info.get('created_utc', '')[:10].replace('-', '')}-{digest[:12]}",
+        **info,
+        "files": files,
+    }
+    path = root / MANIFEST
+    with open(path, "w") as f:
+        json.dump(manifest, f, indent=2, sort_keys=True)
+        f.flush()
+        os.fsync(f.fileno())
+    return manifest
+
+
+def publish(tmp: Path, target: Path) -> None:
+    """Atomically move the complete artifact ``tmp`` to ``target`` (same filesystem; see module docstring)."""
+    for p in tmp.rglob("*"):
+        fsync_path(p)
+    fsync_path(tmp)
+    parent = target.parent
+    old: Path | None = None
+    if target.is_symlink():
+        # an alias: repoint it atomically at the new directory (kept beside it under a versioned name)
+        real = parent / f"{target.name}-{uuid.uuid4().hex[:8]}"
+        os.rename(tmp, real)
+        link = parent / f".{target.name}.link-{uuid.uuid4().hex[:8]}"
+        os.symlink(real.name, link)
+        os.replace(link, target)
+    else:
+        if target.exists():
+            old = parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
+            os.rename(target, old)
+        os.rename(tmp, target)
+    fsync_path(parent)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def new_tmp_dir(target: Path) -> Path:
+    """A fresh temporary directory beside ``target`` (same filesystem, so the final rename is atomic)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.parent / f".{target.name}.tmp-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    return tmp
+
+
+def verify_artifact(root: Path | str) -> dict[str, Any]:
+    """Check ``root`` against its manifest; return the manifest or raise :class:`ArtifactError`."""
+    root = Path(root)
+    if not root.is_dir():
+        raise ArtifactError(f"{root}: artifact directory does not exist (build one with `dme build-index`)")
+    mpath = root / MANIFEST
+    if not mpath.is_file():
+        raise ArtifactError(f"{mpath}: manifest missing — the artifact is partial or not an artifact; rebuild it")
+    try:
+        manifest = json.loads(mpath.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ArtifactError(f"{mpath}: unreadable manifest ({exc}); rebuild the artifact") from None
+    version = manifest.get("format_version") if isinstance(manifest, dict) else None
+    if version != ARTIFACT_FORMAT_VERSION:
+        raise ArtifactError(
+            f"{mpath}: format version {version!r}, this service reads version {ARTIFACT_FORMAT_VERSION}; "
+            "rebuild the artifact with this version's `dme build-index`"
+        )
+    files = manifest.get("files")
+    if not isinstance(files, dict) or not files:
+        raise ArtifactError(f"{mpath}: no file table; rebuild the artifact")
+    for rel, meta in sorted(files.items()):
+        path = root / rel
+        if not path.is_file():
+            raise ArtifactError(f"{path}: file listed in the manifest is missing; the artifact is partial")
+        size = path.stat().st_size
+        if size != meta.get("size"):
+            raise ArtifactError(f"{path}: size {size} bytes, manifest says {meta.get('size')}; the file is corrupted")
+        digest = sha256_file(path)
+        if digest != meta.get("sha256"):
+            raise ArtifactError(
+                f"{path}: sha256 {digest[:16]}… does not match the manifest's {str(meta.get('sha256'))[:16]}…; "
+                "the file is corrupted"
+            )
+    extra = set(list_files(root)) - set(files)
+    if extra:
+        raise ArtifactError(f"{root / sorted(extra)[0]}: file not in the manifest; the artifact was modified")
+    return manifest
+
+
+ModelLoader = Callable[[Path], Any]
+
+
+def default_model_loader(path: Path) -> Any:
+    from dme.model.checkpoint import load_checkpoint
+
+    return load_checkpoint(path)
+
+
+def load_segment_database(path: Path) -> Any:
+    from dme.segmentation.ranking import SegmentDatabase
+
+    return SegmentDatabase.load(path)
+
+
+@dataclass(eq=False)
+class Artifact:
+    """A verified, fully loaded artifact: what one service generation serves."""
+
+    path: Path
+    manifest: dict[str, Any]
+    library: Library
+    index: faiss.Index
+    model: Any
+    segments: Any | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def version(self) -> str:
+        return str(self.manifest["artifact_version"])
+
+    def search(self, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(scores, ids) of the top ``k`` library trajectories per query row (ids −1 past the library size)."""
+        return self.index.search(np.ascontiguousarray(queries, np.float32), k)
+
+
+def load_artifact(root: Path | str, model_loader: ModelLoader | None = None) -> Artifact:
+    """Verify then load everything; nothing is returned unless every piece loaded."""
+    root = Path(root).resolve()
+    manifest = verify_artifact(root)
+    try:
+        library = Library.load(root)
+        index = faiss.read_index(str(root / INDEX_FILE))
+        set_search_params(index, IndexConfig(**manifest["config"]["index"]))
+        model = (model_loader or default_model_loader)(root / MODEL_DIR)
+        segments = load_segment_database(root / SEGMENTS_DIR) if (root / SEGMENTS_DIR).exists() else None
+    except ArtifactError:
+        raise
+    except Exception as exc:  # a file that passed its checksum but does not load: refuse, naming the cause
+        raise ArtifactError(f"{root}: artifact verified but failed to load ({type(exc).__name__}: {exc})") from exc
+    if index.ntotal != len(library):
+        raise ArtifactError(f"{root / INDEX_FILE}: {index.ntotal} vectors but the library has {len(library)}")
+    return Artifact(path=root, manifest=manifest, library=library, index=index, model=model, segments=segments)

@@ -1,0 +1,190 @@
+"""Build a servable artifact from a DME checkpoint and a dataset's crowd-demonstration library.
+
+    python -m index_builder --checkpoint runs/ckpt --dataset synthetic --out artifacts/default
+    python -m index_builder ... --index ivf --nlist 64 --nprobe 8      # approximate; recall@1 vs exact reported
+
+Steps: load the checkpoint → load the dataset → encode every crowd demonstration (never expert demos) to its
+150-d vector → embed with the trajectory branch → FAISS index → library + segment database + model copy →
+manifest → atomic publish (:mod:`index_builder.artifact`).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import importlib.metadata
+import platform
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import faiss
+import numpy as np
+from tqdm import tqdm
+
+from dme.data.dataset import Dataset, load_dataset
+from index_builder.artifact import (
+    INDEX_FILE,
+    MODEL_DIR,
+    SEGMENTS_DIR,
+    ArtifactError,
+    ModelLoader,
+    default_model_loader,
+    new_tmp_dir,
+    publish,
+    write_manifest,
+)
+from index_builder.faiss_index import IndexConfig, build_index, recall_at_1
+from index_builder.inputs import part_inputs
+from index_builder.library import Library, LibraryEntry
+
+PACKAGES = ("dme", "numpy", "faiss-cpu", "torch", "open3d", "safetensors")
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    checkpoint: str
+    dataset: str = "synthetic"
+    data_path: str | None = None
+    dataset_options: dict[str, Any] = field(default_factory=dict)
+    index: IndexConfig = field(default_factory=IndexConfig)
+    batch_size: int = 1024
+    segments: bool = True  # build the training-segment database when dme.segmentation provides one
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def library_entries(ds: Dataset) -> tuple[list[int], list[LibraryEntry]]:
+    """Rows of ``ds.demos`` in the library (crowd demos only, dataset order) and their source records."""
+    rows = [i for i, d in enumerate(ds.demos) if not d.expert]
+    entries = []
+    for lib_id, row in enumerate(rows):
+        d = ds.demos[row]
+        pair = ds.pair_by_id[d.pair_id]
+        entries.append(
+            LibraryEntry(
+                id=lib_id,
+                demo_id=d.demo_id,
+                pair_id=d.pair_id,
+                object_id=pair.object_id,
+                part_name=pair.part_name or (pair.part.name if pair.part is not None else None),
+                instruction=pair.instruction.text or " ".join(pair.instruction.tokens),
+            )
+        )
+    return rows, entries
+
+
+def embed_in_batches(fn: Any, x: np.ndarray, batch_size: int, desc: str) -> np.ndarray:
+    out = []
+    for a in tqdm(range(0, len(x), batch_size), desc=desc, unit="batch", file=sys.stderr, disable=len(x) == 0):
+        out.append(np.asarray(fn(x[a : a + batch_size]), np.float32))
+    return np.concatenate(out) if out else np.zeros((0, 25), np.float32)
+
+
+def pair_queries(model: Any, ds: Dataset, limit: int = 2000) -> np.ndarray:
+    """Embeddings of the dataset's (part, instruction) pairs: realistic queries for measuring recall@1."""
+    pcs, bows = [], []
+    for pair in ds.pairs[:limit]:
+        if pair.part is None:
+            continue
+        pc, bow = part_inputs(model, pair.part.points, pair.instruction.tokens)
+        pcs.append(pc)
+        bows.append(bow)
+    if not pcs:
+        return np.zeros((0, 25), np.float32)
+    return np.asarray(model.embed_pairs(np.stack(pcs), np.stack(bows)), np.float32)
+
+
+def build_segment_database(ds: Dataset, tmp: Path) -> bool:
+    """Write the training-segment database under ``tmp/segments`` if dme.segmentation offers one."""
+    try:
+        from dme.segmentation.ranking import SegmentDatabase
+    except ImportError:
+        print("build-index: dme.segmentation.ranking not available; no segment database", file=sys.stderr)
+        return False
+    db = SegmentDatabase.from_dataset(ds)
+    db.save(tmp / SEGMENTS_DIR)
+    return True
+
+
+def build_artifact(
+    config: BuildConfig, out: Path | str, model_loader: ModelLoader | None = None, dataset: Dataset | None = None
+) -> dict[str, Any]:
+    """Build and atomically publish an artifact at ``out``; returns its manifest. ``dataset`` (already loaded)
+    replaces loading ``config.dataset`` by name."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    ckpt = Path(config.checkpoint)
+    if not ckpt.is_dir():
+        raise ArtifactError(f"{ckpt}: checkpoint directory does not exist (train one with `dme train`)")
+    print(f"build-index: loading checkpoint {ckpt}", file=sys.stderr)
+    model = (model_loader or default_model_loader)(ckpt)
+    if dataset is None:
+        print(f"build-index: loading dataset {config.dataset!r}", file=sys.stderr)
+        ds = load_dataset(config.dataset, config.data_path, **config.dataset_options)
+    else:
+        ds = dataset
+    rows, entries = library_entries(ds)
+    if not rows:
+        raise ArtifactError(f"dataset {config.dataset!r} has no crowd demonstrations to index")
+    trajs = [ds.demos[r].trajectory for r in rows]
+
+    from dme.trajectory import encode
+
+    vectors = np.stack([encode(t) for t in tqdm(trajs, desc="encode", unit="traj", file=sys.stderr)])
+    embeddings = embed_in_batches(model.embed_trajectories, vectors, config.batch_size, "embed")
+    library = Library.from_trajectories(trajs, vectors, embeddings, entries)
+    print(f"build-index: indexing {len(library)} trajectories ({config.index.kind})", file=sys.stderr)
+    index = build_index(embeddings, library.ids, config.index)
+
+    recall = 1.0
+    if config.index.kind != "flat":
+        exact = build_index(embeddings, library.ids, IndexConfig("flat"))
+        queries = pair_queries(model, ds)
+        recall = recall_at_1(index, exact, queries)
+        print(f"build-index: recall@1 vs exact over {len(queries)} pair queries: {recall:.4f}", file=sys.stderr)
+
+    tmp = new_tmp_dir(out)
+    try:
+        library.save(tmp)
+        faiss.write_index(index, str(tmp / INDEX_FILE))
+        shutil.copytree(ckpt, tmp / MODEL_DIR)
+        has_segments = config.segments and build_segment_database(ds, tmp)
+        cfg = asdict(config)
+        cfg["index"] = config.index.to_json()
+        info = {
+            "created_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+            "packages": package_versions(),
+            "config": cfg,
+            "dataset": {**ds.summary(), "content_hash": ds.content_hash},
+            "counts": {
+                "trajectories": len(library),
+                "embedding_dim": int(embeddings.shape[1]),
+                "pairs": len(ds.pairs),
+                "objects": len(ds.folds),
+            },
+            "index": {"kind": config.index.kind, "ntotal": int(index.ntotal), "recall_at_1_vs_exact": recall},
+            "segments": bool(has_segments),
+        }
+        print("build-index: hashing files and writing manifest", file=sys.stderr)
+        manifest = write_manifest(tmp, info)
+        publish(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    print(
+        f"build-index: published {out} (version {manifest['artifact_version']}, {len(library)} trajectories, "
+        f"{time.perf_counter() - t0:.1f} s)",
+        file=sys.stderr,
+    )
+    return manifest

@@ -1,0 +1,87 @@
+"""``dme build-index``: command-line entry of the index builder.
+
+    dme build-index --checkpoint runs/ckpt --dataset synthetic --out artifacts/default
+    python -m index_builder --checkpoint runs/ckpt --dataset synthetic --out artifacts/default --index hnsw
+
+Wire into another argparse CLI with ``add_parser(subparsers)`` (sets ``func`` to :func:`run`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from index_builder.artifact import ArtifactError
+from index_builder.builder import BuildConfig, build_artifact
+from index_builder.faiss_index import IndexConfig
+
+
+def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    parser.add_argument("--checkpoint", required=True, help="DME checkpoint directory (from `dme train`)")
+    parser.add_argument("--dataset", default="synthetic", help="dataset name: synthetic, robobarista-derived, ...")
+    parser.add_argument("--data-path", default=None, help="dataset location (overrides the default)")
+    parser.add_argument(
+        "--dataset-option",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="loader option, e.g. --dataset-option n_objects=12 (value parsed as JSON when possible)",
+    )
+    parser.add_argument("--out", required=True, help="artifact directory to publish (replaced atomically)")
+    parser.add_argument("--index", choices=["flat", "ivf", "hnsw"], default="flat", help="index kind (flat = exact)")
+    parser.add_argument("--nlist", type=int, default=0, help="IVF lists (0: 4·√n)")
+    parser.add_argument("--nprobe", type=int, default=16, help="IVF lists searched per query")
+    parser.add_argument("--hnsw-m", type=int, default=32, help="HNSW graph degree")
+    parser.add_argument("--ef-search", type=int, default=64, help="HNSW efSearch")
+    parser.add_argument("--batch-size", type=int, default=1024, help="trajectories embedded per batch")
+    parser.add_argument("--no-segments", action="store_true", help="skip the training-segment database")
+    return parser
+
+
+def _options(items: Sequence[str]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--dataset-option {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    config = BuildConfig(
+        checkpoint=args.checkpoint,
+        dataset=args.dataset,
+        data_path=args.data_path,
+        dataset_options=_options(args.dataset_option),
+        index=IndexConfig(
+            kind=args.index, nlist=args.nlist, nprobe=args.nprobe, hnsw_m=args.hnsw_m, ef_search=args.ef_search
+        ),
+        batch_size=args.batch_size,
+        segments=not args.no_segments,
+    )
+    try:
+        manifest = build_artifact(config, args.out)
+    except ArtifactError as exc:
+        print(f"build-index: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({"artifact": args.out, "version": manifest["artifact_version"], **manifest["counts"]}))
+    return 0
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Register ``build-index`` on an argparse sub-command set."""
+    p = subparsers.add_parser("build-index", help="embed a trajectory library into a FAISS artifact")
+    configure(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def build_index_main(argv: Sequence[str] | None = None) -> int:
+    parser = configure(argparse.ArgumentParser(prog="dme build-index", description=__doc__))
+    return run(parser.parse_args(argv))
