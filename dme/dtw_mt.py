@@ -102,12 +102,14 @@ def dtw_mt_reference(a: Trajectory, b: Trajectory, interpolated: bool = False) -
 
 @dataclass(frozen=True)
 class _Batch:
-    """Interpolated trajectories padded to a common length: gripper (N,L) int8, pos (N,L,3), quat (N,L,4)
-    normalised, weight (N,L) = exp(−γ‖p‖), lengths (N,)."""
+    """Interpolated trajectories padded to a common length: gripper (N,L) int8, pos (N,L,3), quat (N,L,4),
+    qnorm (N,L) = ‖q‖, weight (N,L) = exp(−γ‖p‖), lengths (N,). Norms and weights are computed with the same
+    operation order as the pure-Python reference, so both give bit-identical costs."""
 
     gripper: np.ndarray
     pos: np.ndarray
     quat: np.ndarray
+    qnorm: np.ndarray
     weight: np.ndarray
     lengths: np.ndarray
 
@@ -126,9 +128,11 @@ def _batch(trajs: Sequence[Trajectory], interpolated: bool) -> _Batch:
         lengths[k] = n
         g[k, :n] = t.gripper
         p[k, :n] = t.positions
-        q[k, :n] = t.orientations / np.linalg.norm(t.orientations, axis=1, keepdims=True)
-    w = np.exp(-GAMMA * np.sqrt(np.sum(p * p, axis=2)))
-    return _Batch(g, p, q, w, lengths)
+        q[k, :n] = t.orientations
+    qn = np.sqrt(((q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1]) + q[..., 2] * q[..., 2]) + q[..., 3] * q[..., 3])
+    r = np.sqrt((p[..., 0] * p[..., 0] + p[..., 1] * p[..., 1]) + p[..., 2] * p[..., 2])
+    w = np.array([math.exp(-GAMMA * x) for x in r.reshape(-1).tolist()]).reshape(r.shape)  # libm exp, as math.exp
+    return _Batch(g, p, q, qn, w, lengths)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -136,11 +140,13 @@ def _dtw_pair(
     ga: np.ndarray,
     pa: np.ndarray,
     qa: np.ndarray,
+    na: np.ndarray,
     wa: np.ndarray,
     n: int,
     gb: np.ndarray,
     pb: np.ndarray,
     qb: np.ndarray,
+    nb: np.ndarray,
     wb: np.ndarray,
     m: int,
     D: np.ndarray,
@@ -155,6 +161,7 @@ def _dtw_pair(
             dz = pa[i, 2] - pb[j, 2]
             d_t = math.sqrt(dx * dx + dy * dy + dz * dz)
             dot = abs(qa[i, 0] * qb[j, 0] + qa[i, 1] * qb[j, 1] + qa[i, 2] * qb[j, 2] + qa[i, 3] * qb[j, 3])
+            dot = dot / (na[i] * nb[j])
             d_r = 2.0 * math.acos(min(1.0, dot))
             c = wa[i] * wb[j] * (d_t / alpha_t + d_r / alpha_r)
             if ga[i] != gb[j]:
@@ -200,11 +207,13 @@ def _dtw_pairs(
     ga: np.ndarray,
     pa: np.ndarray,
     qa: np.ndarray,
+    na: np.ndarray,
     wa: np.ndarray,
     la: np.ndarray,
     gb: np.ndarray,
     pb: np.ndarray,
     qb: np.ndarray,
+    nb: np.ndarray,
     wb: np.ndarray,
     lb: np.ndarray,
     alpha_t: float,
@@ -225,7 +234,22 @@ def _dtw_pairs(
             a = ia[k]
             b = ib[k]
             v, n = _dtw_pair(
-                ga[a], pa[a], qa[a], wa[a], la[a], gb[b], pb[b], qb[b], wb[b], lb[b], D, alpha_t, alpha_r, beta
+                ga[a],
+                pa[a],
+                qa[a],
+                na[a],
+                wa[a],
+                la[a],
+                gb[b],
+                pb[b],
+                qb[b],
+                nb[b],
+                wb[b],
+                lb[b],
+                D,
+                alpha_t,
+                alpha_r,
+                beta,
             )
             values[k] = v
             lengths[k] = n
@@ -243,8 +267,8 @@ def _run_pairs(
             e = min(len(ia), s + _BLOCK_PAIRS)
             v, n = _dtw_pairs(
                 ia[s:e], ib[s:e],
-                A.gripper, A.pos, A.quat, A.weight, A.lengths,
-                B.gripper, B.pos, B.quat, B.weight, B.lengths,
+                A.gripper, A.pos, A.quat, A.qnorm, A.weight, A.lengths,
+                B.gripper, B.pos, B.quat, B.qnorm, B.weight, B.lengths,
                 ALPHA_T, ALPHA_R, BETA, max(1, min(e - s, 8 * n_threads)),
             )  # fmt: skip
             values[s:e] = v
@@ -262,8 +286,8 @@ def dtw_mt_with_path_length(a: Trajectory, b: Trajectory, interpolated: bool = F
     A, B = _batch([a], interpolated), _batch([b], interpolated)
     D = np.empty((A.gripper.shape[1], B.gripper.shape[1]))
     v, n = _dtw_pair(
-        A.gripper[0], A.pos[0], A.quat[0], A.weight[0], int(A.lengths[0]),
-        B.gripper[0], B.pos[0], B.quat[0], B.weight[0], int(B.lengths[0]),
+        A.gripper[0], A.pos[0], A.quat[0], A.qnorm[0], A.weight[0], int(A.lengths[0]),
+        B.gripper[0], B.pos[0], B.quat[0], B.qnorm[0], B.weight[0], int(B.lengths[0]),
         D, ALPHA_T, ALPHA_R, BETA,
     )  # fmt: skip
     return float(v), int(n)
