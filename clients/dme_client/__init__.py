@@ -1,0 +1,59 @@
+"""Python client of the DME inference service (httpx + numpy only).
+
+from dme_client import DMEClient
+with DMEClient("http://localhost:8000") as c:
+    print(c.infer("scene.ply", "Pull the handle").steps[0].best.waypoints_scene.positions)
+"""
+
+from dme_client.client import AsyncDMEClient, DMEClient, encode_cloud
+from dme_client.errors import (
+    BadRequestError,
+    DMEConnectionError,
+    DMEError,
+    DMEServerError,
+    NotFoundError,
+    PayloadTooLargeError,
+    ServiceUnavailableError,
+    UnauthorizedError,
+    UnsupportedMediaTypeError,
+    ValidationError,
+)
+from dme_client.models import (
+    Confidence,
+    IndexInfo,
+    LibraryTrajectory,
+    PartResult,
+    ReloadResult,
+    SceneResult,
+    Segment,
+    StepResult,
+    TrajectoryHit,
+    Waypoints,
+)
+
+__all__ = [
+    "AsyncDMEClient",
+    "BadRequestError",
+    "Confidence",
+    "DMEClient",
+    "DMEConnectionError",
+    "DMEError",
+    "DMEServerError",
+    "IndexInfo",
+    "LibraryTrajectory",
+    "NotFoundError",
+    "PartResult",
+    "PayloadTooLargeError",
+    "ReloadResult",
+    "SceneResult",
+    "Segment",
+    "ServiceUnavailableError",
+    "StepResult",
+    "TrajectoryHit",
+    "UnauthorizedError",
+    "UnsupportedMediaTypeError",
+    "ValidationError",
+    "Waypoints",
+    "encode_cloud",
+]
+__version__ = "0.1.0"

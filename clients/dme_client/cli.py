@@ -1,0 +1,83 @@
+"""``dme-client``: command line of the DME client.
+
+    dme-client infer scene.ply "Pull the handle"            # whole scene
+    dme-client infer scene.ply "Open the lid" "Pour water"   # a manual: one instruction per step
+    dme-client infer-part part.npy "Turn the knob" --k 3
+    dme-client index | dme-client trajectory 12 | dme-client health
+
+``--url`` (default $DME_URL or http://localhost:8000), ``--api-key`` (default $DME_API_KEY).
+Prints JSON; exits 1 with the server's message on an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from dme_client.client import DMEClient
+from dme_client.errors import DMEError
+
+
+def _jsonable(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, list | tuple):
+        return [_jsonable(x) for x in obj]
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    return obj
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="dme-client", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--url", default=os.environ.get("DME_URL", "http://localhost:8000"))
+    p.add_argument("--api-key", default=os.environ.get("DME_API_KEY"))
+    p.add_argument("--timeout", type=float, default=30.0)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("infer", help="scene point cloud + instruction(s)")
+    s.add_argument("cloud")
+    s.add_argument("instruction", nargs="+")
+    s.add_argument("--k", type=int, default=1)
+    s.add_argument("--sensor-origin", type=float, nargs=3, default=None)
+    s.add_argument("--format", default=None, help="raw, npy, ply, pcd or xyz (default: from the extension)")
+    s = sub.add_parser("infer-part", help="pre-segmented part (part frame) + instruction")
+    s.add_argument("cloud")
+    s.add_argument("instruction")
+    s.add_argument("--k", type=int, default=1)
+    s.add_argument("--format", default=None)
+    s = sub.add_parser("trajectory", help="a library trajectory by id")
+    s.add_argument("id", type=int)
+    sub.add_parser("index", help="the served artifact")
+    sub.add_parser("health", help="liveness")
+    args = p.parse_args(argv)
+    try:
+        with DMEClient(args.url, api_key=args.api_key, timeout=args.timeout) as c:
+            if args.cmd == "infer":
+                instr = args.instruction[0] if len(args.instruction) == 1 else args.instruction
+                out: Any = c.infer(args.cloud, instr, k=args.k, sensor_origin=args.sensor_origin, format=args.format)
+            elif args.cmd == "infer-part":
+                out = c.infer_part(args.cloud, args.instruction, k=args.k, format=args.format)
+            elif args.cmd == "trajectory":
+                out = c.trajectory(args.id)
+            elif args.cmd == "index":
+                out = c.index()
+            else:
+                out = {"ok": c.health()}
+    except (DMEError, OSError, ValueError) as exc:
+        print(f"dme-client: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(_jsonable(out), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,186 @@
+"""Typed results (dataclasses) parsed from the service's JSON."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """A trajectory as arrays: gripper ("open"/"closed"/"holding"), positions (n,3) m, orientations (n,4) xyzw."""
+
+    gripper: tuple[str, ...]
+    positions: np.ndarray
+    orientations: np.ndarray
+
+    @classmethod
+    def from_json(cls, items: list[dict[str, Any]]) -> Waypoints:
+        return cls(
+            tuple(w["gripper"] for w in items),
+            np.asarray([w["position"] for w in items], np.float64).reshape(-1, 3),
+            np.asarray([w["orientation"] for w in items], np.float64).reshape(-1, 4),
+        )
+
+    def __len__(self) -> int:
+        return len(self.gripper)
+
+
+@dataclass(frozen=True)
+class Source:
+    object_id: str
+    part_name: str | None
+    instruction: str | None
+
+
+@dataclass(frozen=True)
+class TrajectoryHit:
+    id: int
+    score: float
+    demo_id: str
+    source: Source
+    waypoints_part: Waypoints
+    waypoints_scene: Waypoints
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> TrajectoryHit:
+        return cls(
+            int(d["id"]),
+            float(d["score"]),
+            d["demo_id"],
+            Source(**d["source"]),
+            Waypoints.from_json(d["waypoints_part"]),
+            Waypoints.from_json(d["waypoints_scene"]),
+        )
+
+
+@dataclass(frozen=True)
+class Confidence:
+    top_score: float | None
+    gap: float | None  # first minus second similarity; small → ambiguous
+
+
+@dataclass(frozen=True)
+class Segment:
+    point_indices: np.ndarray
+    bbox_min: np.ndarray
+    bbox_max: np.ndarray
+    frame: np.ndarray  # T_scene_part, 4×4
+    score: float | None
+
+
+@dataclass(frozen=True)
+class PartResult:
+    instruction: str
+    trajectories: list[TrajectoryHit]
+    confidence: Confidence
+    transform: np.ndarray  # 4×4 part → scene
+    artifact_version: str
+    timings_ms: dict[str, float]
+
+    @property
+    def best(self) -> TrajectoryHit:
+        return self.trajectories[0]
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> PartResult:
+        return cls(
+            d["instruction"],
+            [TrajectoryHit.from_json(t) for t in d["trajectories"]],
+            Confidence(**d["confidence"]),
+            np.asarray(d["transform"], np.float64),
+            d["artifact_version"],
+            dict(d["timings_ms"]),
+        )
+
+
+@dataclass(frozen=True)
+class StepResult:
+    instruction: str
+    segment: Segment
+    trajectories: list[TrajectoryHit]
+    confidence: Confidence
+    transform: np.ndarray
+
+    @property
+    def best(self) -> TrajectoryHit:
+        return self.trajectories[0]
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> StepResult:
+        s = d["segment"]
+        seg = Segment(
+            np.asarray(s["point_indices"], np.int64),
+            np.asarray(s["bbox_min"], np.float64),
+            np.asarray(s["bbox_max"], np.float64),
+            np.asarray(s["frame"], np.float64),
+            s.get("score"),
+        )
+        return cls(
+            d["instruction"],
+            seg,
+            [TrajectoryHit.from_json(t) for t in d["trajectories"]],
+            Confidence(**d["confidence"]),
+            np.asarray(d["transform"], np.float64),
+        )
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    steps: list[StepResult]
+    artifact_version: str
+    timings_ms: dict[str, float]
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> SceneResult:
+        return cls([StepResult.from_json(s) for s in d["steps"]], d["artifact_version"], dict(d["timings_ms"]))
+
+
+@dataclass(frozen=True)
+class LibraryTrajectory:
+    id: int
+    demo_id: str
+    pair_id: int
+    source: Source
+    waypoints: Waypoints
+    raw_waypoints: Waypoints
+    artifact_version: str
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> LibraryTrajectory:
+        return cls(
+            int(d["id"]),
+            d["demo_id"],
+            int(d["pair_id"]),
+            Source(**d["source"]),
+            Waypoints.from_json(d["waypoints"]),
+            Waypoints.from_json(d["raw_waypoints"]),
+            d["artifact_version"],
+        )
+
+
+@dataclass(frozen=True)
+class IndexInfo:
+    artifact_version: str
+    format_version: int
+    created_utc: str | None
+    path: str
+    counts: dict[str, int]
+    index: dict[str, Any]
+    dataset: dict[str, Any]
+    packages: dict[str, str]
+    segments: bool
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> IndexInfo:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+
+
+@dataclass(frozen=True)
+class ReloadResult:
+    artifact_version: str
+    previous_version: str | None
+    path: str
+    trajectories: int

@@ -1,0 +1,3 @@
+from service.cli import serve_main
+
+raise SystemExit(serve_main())

@@ -1,0 +1,1 @@
+"""HTTP layer: dependencies (:mod:`service.api.deps`) and one router per resource (:mod:`service.api.routes`)."""

@@ -1,0 +1,9 @@
+"""One router per resource, aggregated into :data:`api_router`."""
+
+from fastapi import APIRouter
+
+from service.api.routes import admin, health, index, infer, metrics, trajectories
+
+api_router = APIRouter()
+for module in (health, infer, trajectories, index, admin, metrics):
+    api_router.include_router(module.router)

@@ -1,0 +1,28 @@
+"""The served artifact's manifest summary."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter
+
+from service.api.deps import ArtifactDep, InferenceAuth
+from service.schemas import IndexOut
+
+router = APIRouter(prefix="/v1", tags=["index"], dependencies=[InferenceAuth])
+
+
+@router.get("/index", operation_id="get_index", response_model=IndexOut)
+async def get_index(art: ArtifactDep) -> dict[str, Any]:
+    m = art.manifest
+    return {
+        "artifact_version": art.version,
+        "format_version": m["format_version"],
+        "created_utc": m.get("created_utc"),
+        "path": str(art.path),
+        "counts": m.get("counts", {}),
+        "index": m.get("index", {}),
+        "dataset": m.get("dataset", {}),
+        "packages": m.get("packages", {}),
+        "segments": art.segments is not None,
+    }

@@ -1,0 +1,89 @@
+"""Inference: a pre-segmented part (``/v1/infer/part``) or a whole scene (``/v1/infer``).
+
+Bodies: JSON or binary point clouds (see :mod:`service.payloads` for content types and query parameters).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import JSONResponse
+
+from service.api.deps import ArtifactDep, InferenceAuth, RuntimeDep
+from service.payloads import CONTENT_TYPES, parse_cloud_request
+from service.pipeline import Timer, infer_part, infer_scene
+from service.schemas import ErrorOut, PartInferenceOut, SceneInferenceOut
+
+router = APIRouter(prefix="/v1", tags=["inference"], dependencies=[InferenceAuth])
+
+_POINTS = {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}}
+_MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
+
+
+def _body(scene: bool) -> dict[str, Any]:
+    props: dict[str, Any] = {
+        "points": {**_POINTS, "minItems": 1, "description": "N×3 points in metres"},
+        "instruction": {"type": "string", "minLength": 1},
+        "k": {"type": "integer", "minimum": 1, "default": 1},
+    }
+    if scene:
+        props["steps"] = {"type": "array", "items": {"type": "string", "minLength": 1}, "minItems": 1}
+        props["sensor_origin"] = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+    else:
+        props["frame"] = {**_MATRIX, "description": "T_scene_part (4×4); default identity"}
+    content: dict[str, Any] = {
+        "application/json": {"schema": {"type": "object", "properties": props, "required": ["points"]}}
+    }
+    for ct in CONTENT_TYPES:
+        content[ct] = {"schema": {"type": "string", "format": "binary"}}
+    return {"requestBody": {"required": True, "content": content}}
+
+
+_ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 413, 415, 422, 503)}
+
+
+@router.post(
+    "/infer/part",
+    operation_id="infer_part",
+    response_model=PartInferenceOut,
+    responses=_ERRORS,
+    openapi_extra=_body(scene=False),
+)
+async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
+    s = runtime.settings
+    timer = Timer()
+    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, scene=False)
+    timer.lap("parse")
+    doc = await infer_part(
+        art, runtime.batcher, runtime.cpu_executor, req.points, req.instructions[0], req.k, req.frame, timer
+    )
+    runtime.metrics.observe_stages(doc["timings_ms"])
+    return JSONResponse(doc)
+
+
+@router.post(
+    "/infer",
+    operation_id="infer_scene",
+    response_model=SceneInferenceOut,
+    responses=_ERRORS,
+    openapi_extra=_body(scene=True),
+)
+async def infer_scene_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
+    s = runtime.settings
+    timer = Timer()
+    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, scene=True)
+    timer.lap("parse")
+    doc = await infer_scene(
+        art,
+        runtime.batcher,
+        runtime.cpu_executor,
+        runtime.cpu_executor,
+        req.points,
+        req.instructions,
+        req.k,
+        req.sensor_origin,
+        timer,
+    )
+    runtime.metrics.observe_stages(doc["timings_ms"])
+    return JSONResponse(doc)

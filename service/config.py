@@ -1,0 +1,59 @@
+"""Service settings: one ``Settings`` object, read from ``DME_*`` environment variables (or a ``.env`` file).
+
+    DME_ARTIFACT=artifacts/default DME_PORT=8000 python -m service
+
+| variable | default | meaning |
+|---|---|---|
+| ``DME_ARTIFACT`` | ``artifacts/default`` | artifact directory (from ``dme build-index``) |
+| ``DME_HOST`` / ``DME_PORT`` | ``0.0.0.0`` / ``8000`` | listen address |
+| ``DME_MAX_BODY_BYTES`` | 64 MiB | request bodies above this are refused with 413 before being read whole |
+| ``DME_MAX_POINTS`` | 2,000,000 | points per cloud (scene or part); more → 413 |
+| ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
+| ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
+| ``DME_SEGMENTATION_WORKERS`` | 1 | threads for Open3D/segmentation and input preparation |
+| ``DME_BATCH_MAX_SIZE`` / ``DME_BATCH_MAX_DELAY_MS`` | 64 / 2.0 | micro-batching: max batch, max wait (ms) |
+| ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
+| ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
+| ``DME_CORS_ORIGINS`` | ``[]`` | JSON list of allowed origins; CORS is off when empty |
+| ``DME_MODEL_LOADER`` | unset | ``module:function`` loading the model dir (tests: a stand-in model) |
+| ``DME_ENVIRONMENT`` | ``development`` | ``production`` refuses a wildcard CORS origin with an API key |
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, SecretStr, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="DME_", env_file=".env", extra="ignore")
+
+    artifact: str = "artifacts/default"
+    host: str = "0.0.0.0"
+    port: int = Field(8000, ge=0, le=65535)
+    environment: Literal["development", "production"] = "development"
+    max_body_bytes: int = Field(64 * 1024 * 1024, ge=1024)
+    max_points: int = Field(2_000_000, ge=1)
+    top_k_cap: int = Field(10, ge=1, le=1000)
+    torch_threads: int = Field(1, ge=1)
+    faiss_threads: int = Field(1, ge=1)
+    segmentation_workers: int = Field(1, ge=1)
+    batch_max_size: int = Field(64, ge=1)
+    batch_max_delay_ms: float = Field(2.0, ge=0.0)
+    api_key: SecretStr | None = None
+    admin_api_key: SecretStr | None = None
+    cors_origins: list[str] = Field(default_factory=list)
+    log_level: str = "info"
+    model_loader: str | None = None  # "module:function" taking the model dir; default dme.model.checkpoint
+
+    @model_validator(mode="after")
+    def _safe(self) -> Settings:
+        if self.environment == "production" and "*" in self.cors_origins:
+            raise ValueError("DME_CORS_ORIGINS: a wildcard origin is refused in production; list the origins")
+        for name in ("api_key", "admin_api_key"):
+            key = getattr(self, name)
+            if key is not None and len(key.get_secret_value()) < 8:
+                raise ValueError(f"DME_{name.upper()}: use at least 8 characters")
+        return self

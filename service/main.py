@@ -1,0 +1,103 @@
+"""App factory: ``create_app(settings)`` builds the FastAPI app (routes, error handlers, metrics, lifespan).
+
+uvicorn --factory service.main:app_from_env --host 0.0.0.0 --port 8000
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from dme.data.types import DataError
+from index_builder.artifact import ModelLoader
+from service.api.routes import api_router
+from service.config import Settings
+from service.metrics import Metrics
+from service.payloads import RequestError
+from service.runtime import Runtime
+
+log = logging.getLogger("dme.service")
+
+
+class MetricsMiddleware:
+    """Counts requests by route template and status, and times them (pure ASGI: no body buffering)."""
+
+    def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
+        self.app = app
+        self.metrics = metrics
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        t0 = time.perf_counter()
+        status = {"code": 500}
+
+        async def send_wrapper(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                status["code"] = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_wrapper)
+        finally:
+            route = scope.get("route")
+            name = getattr(route, "path", None) or "unmatched"
+            self.metrics.requests.labels(name, str(status["code"])).inc()
+            self.metrics.request_seconds.labels(name).observe(time.perf_counter() - t0)
+
+
+def create_app(settings: Settings | None = None, model_loader: ModelLoader | None = None) -> FastAPI:
+    settings = settings or Settings()
+    runtime = Runtime(settings, model_loader)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await runtime.start()
+        yield
+        await runtime.stop()
+
+    app = FastAPI(
+        title="DME inference service",
+        version="1.0",
+        description="Deep Multimodal Embedding (Sung, Lenz & Saxena, ICRA 2017): manipulation trajectories "
+        "for a point cloud and an instruction.",
+        lifespan=lifespan,
+    )
+    app.state.runtime = runtime
+    app.include_router(api_router)
+
+    @app.exception_handler(RequestError)
+    async def _request_error(_: Request, exc: RequestError) -> JSONResponse:
+        return JSONResponse({"detail": exc.message}, status_code=exc.status)
+
+    @app.exception_handler(DataError)
+    async def _data_error(_: Request, exc: DataError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=422)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+        parts = []
+        for err in exc.errors():
+            loc = ".".join(str(x) for x in err.get("loc", ()) if x not in ("body", "query", "path"))
+            parts.append(f"{loc or 'request'}: {err.get('msg')}")
+        return JSONResponse({"detail": "; ".join(parts)}, status_code=422)
+
+    if settings.cors_origins:
+        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["GET", "POST"])
+    app.add_middleware(MetricsMiddleware, metrics=runtime.metrics)
+    return app
+
+
+def app_from_env() -> Any:
+    """For ``uvicorn --factory service.main:app_from_env``: settings from DME_* variables."""
+    return create_app(Settings())

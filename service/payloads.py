@@ -1,0 +1,240 @@
+"""Request bodies: size-limited reading, JSON and binary point clouds, query parameters.
+
+Two ways to send a cloud to ``/v1/infer`` and ``/v1/infer/part``:
+
+* JSON (``Content-Type: application/json``)::
+
+      {"points": [[x, y, z], ...], "instruction": "Pull the handle", "k": 3,
+       "frame": [[...4×4...]],            # part route: T_scene_part (default identity)
+       "steps": ["Open the lid", ...],    # scene route: a manual instead of one instruction
+       "sensor_origin": [x, y, z]}        # scene route: camera position (default origin)
+
+* binary — the body is the cloud, everything else in query parameters (``instruction``, repeated ``step``,
+  ``k``, ``frame`` = 16 comma-separated numbers row-major, ``sensor_origin`` = 3 numbers, ``format``):
+
+  ====================================================== ==========
+  Content-Type                                           format
+  ====================================================== ==========
+  application/octet-stream, application/x-float32        raw little-endian float32, N×3
+  application/x-npy, application/npy                     .npy (no pickle)
+  model/ply, application/ply, application/x-ply          PLY (ascii / binary)
+  application/x-pcd, model/x-pcd, application/pcd        PCD (ascii / binary)
+  text/plain, chemical/x-xyz, text/csv                   XYZ text
+  ====================================================== ==========
+
+Errors are :class:`RequestError` with the status to answer and a message saying what to fix.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from starlette.requests import ClientDisconnect, Request
+
+CONTENT_TYPES: dict[str, str] = {
+    "application/octet-stream": "raw",
+    "application/x-float32": "raw",
+    "application/x-npy": "npy",
+    "application/npy": "npy",
+    "model/ply": "ply",
+    "application/ply": "ply",
+    "application/x-ply": "ply",
+    "application/x-pcd": "pcd",
+    "model/x-pcd": "pcd",
+    "application/pcd": "pcd",
+    "text/plain": "xyz",
+    "chemical/x-xyz": "xyz",
+    "text/csv": "xyz",
+}
+JSON_TYPES = ("application/json",)
+
+
+class RequestError(Exception):
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+async def read_body(request: Request, limit: int) -> bytes:
+    """The whole body, refusing (413) a declared or actual size over ``limit`` before reading it all."""
+    declared = request.headers.get("content-length")
+    if declared is not None:
+        try:
+            n = int(declared)
+        except ValueError:
+            raise RequestError(400, f"Content-Length {declared!r} is not a number") from None
+        if n > limit:
+            raise RequestError(
+                413, f"request body of {n:,} bytes exceeds the limit of {limit:,} bytes; downsample the cloud"
+            )
+    chunks: list[bytes] = []
+    total = 0
+    try:
+        async for chunk in request.stream():
+            total += len(chunk)
+            if total > limit:
+                raise RequestError(
+                    413, f"request body exceeds the limit of {limit:,} bytes; downsample the cloud or send binary"
+                )
+            chunks.append(chunk)
+    except ClientDisconnect:
+        raise RequestError(400, "client disconnected before the body was complete") from None
+    return b"".join(chunks)
+
+
+def media_type(request: Request) -> str:
+    return request.headers.get("content-type", "").split(";")[0].strip().lower()
+
+
+@dataclass
+class CloudRequest:
+    """A parsed inference request."""
+
+    points: np.ndarray  # (N,3) float32
+    instructions: list[str]  # one for a single instruction, several for a manual
+    k: int
+    frame: np.ndarray | None = None  # (4,4) part route
+    sensor_origin: np.ndarray | None = None  # (3,) scene route
+    payload: str = "json"  # json or the binary format name
+
+
+def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
+    from dme.segmentation.io import PointCloudError, validate_point_cloud
+
+    n = len(data) if isinstance(data, list) else None
+    if n is not None and n > max_points:
+        raise RequestError(413, f"{what}: {n:,} points is more than the limit of {max_points:,}; downsample it")
+    try:
+        return validate_point_cloud(data, max_points=max_points, what=what)
+    except PointCloudError as exc:
+        status = 413 if "more than the limit" in str(exc) else 400
+        raise RequestError(status, str(exc)) from None
+
+
+def parse_binary_cloud(body: bytes, fmt: str, max_points: int) -> np.ndarray:
+    from dme.segmentation.io import PointCloudError, load_point_cloud
+
+    try:
+        return load_point_cloud(body, format=fmt, max_points=max_points).points
+    except PointCloudError as exc:
+        status = 413 if "limit" in str(exc) else 400
+        raise RequestError(status, str(exc)) from None
+
+
+def _numbers(value: Any, n: int, name: str) -> np.ndarray:
+    if isinstance(value, str):
+        try:
+            value = [float(v) for v in value.replace(";", ",").split(",") if v.strip()]
+        except ValueError:
+            raise RequestError(422, f"{name}: expected {n} comma-separated numbers") from None
+    try:
+        arr = np.asarray(value, np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise RequestError(422, f"{name}: expected {n} numbers") from None
+    if arr.size != n:
+        raise RequestError(422, f"{name}: expected {n} numbers, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise RequestError(422, f"{name}: contains NaN or infinite values")
+    return arr
+
+
+def parse_frame(value: Any) -> np.ndarray:
+    T = _numbers(value, 16, "frame").reshape(4, 4)
+    R = T[:3, :3]
+    if not np.allclose(T[3], [0, 0, 0, 1], atol=1e-6):
+        raise RequestError(422, "frame: the last row of the 4×4 transform must be [0, 0, 0, 1]")
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+        raise RequestError(422, "frame: the rotation block is not a proper rotation matrix")
+    return T
+
+
+def check_instructions(items: Sequence[Any]) -> list[str]:
+    from dme.language import tokenize
+
+    out = []
+    for i, text in enumerate(items):
+        where = "instruction" if len(items) == 1 else f"steps[{i}]"
+        if not isinstance(text, str):
+            raise RequestError(422, f"{where}: expected a string, got {type(text).__name__}")
+        if not text.strip():
+            raise RequestError(422, f"{where}: the instruction is empty; say what to do, e.g. 'Pull the handle'")
+        if not tokenize(text):
+            raise RequestError(422, f"{where}: the instruction has no words; say what to do, e.g. 'Pull the handle'")
+        out.append(text)
+    return out
+
+
+def parse_k(value: Any, cap: int) -> int:
+    if value is None:
+        return 1
+    try:
+        k = int(value)
+    except (TypeError, ValueError):
+        raise RequestError(422, f"k: {value!r} is not an integer") from None
+    if isinstance(value, float) and value != k:
+        raise RequestError(422, f"k: {value!r} is not an integer")
+    if not 1 <= k <= cap:
+        raise RequestError(422, f"k: {k} is outside 1..{cap} (the server's top-k cap, DME_TOP_K_CAP)")
+    return k
+
+
+async def parse_cloud_request(request: Request, limit: int, max_points: int, cap: int, scene: bool) -> CloudRequest:
+    """Parse a JSON or binary inference request (see the module docstring)."""
+    mt = media_type(request)
+    q = request.query_params
+    fmt_param = q.get("format")
+    if mt in JSON_TYPES and fmt_param is None:
+        body = await read_body(request, limit)
+        try:
+            doc = json.loads(body)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            msg = f"body is not valid JSON ({exc}); send an object with 'points' and 'instruction'"
+            raise RequestError(400, msg) from None
+        if not isinstance(doc, dict):
+            raise RequestError(422, "body must be a JSON object with 'points' and 'instruction'")
+        if "points" not in doc:
+            raise RequestError(422, "body: missing field 'points' (a list of [x, y, z] in metres)")
+        points = parse_points(doc["points"], max_points, "points")
+        raw_instr = doc.get("steps") if scene and doc.get("steps") is not None else doc.get("instruction")
+        k_value, frame_value, origin_value, payload = doc.get("k"), doc.get("frame"), doc.get("sensor_origin"), "json"
+    else:
+        if fmt_param is not None:
+            fmt = fmt_param.lower()
+            from dme.segmentation.io import FORMATS
+
+            if fmt not in FORMATS:
+                raise RequestError(415, f"format={fmt_param!r} is unknown; use one of {', '.join(FORMATS)}")
+        elif mt in CONTENT_TYPES:
+            fmt = CONTENT_TYPES[mt]
+        else:
+            known = ", ".join(["application/json", *CONTENT_TYPES])
+            raise RequestError(
+                415, f"Content-Type {mt or '(none)'!r} is not supported; use one of {known} (or ?format=ply|pcd|...)"
+            )
+        body = await read_body(request, limit)
+        if not body:
+            raise RequestError(400, "the body is empty; send the point cloud as the request body")
+        points = parse_binary_cloud(body, fmt, max_points)
+        steps = q.getlist("step")
+        raw_instr = steps if scene and steps else q.get("instruction")
+        k_value, frame_value, origin_value, payload = q.get("k"), q.get("frame"), q.get("sensor_origin"), fmt
+    if raw_instr is None:
+        need = "'instruction' (or 'steps' for a manual)" if scene else "'instruction'"
+        raise RequestError(422, f"missing {need}; say what to do, e.g. instruction='Pull the handle'")
+    items = raw_instr if isinstance(raw_instr, list) else [raw_instr]
+    if not items:
+        raise RequestError(422, "steps: a manual needs at least one step")
+    instructions = check_instructions(items)
+    return CloudRequest(
+        points=points,
+        instructions=instructions,
+        k=parse_k(k_value, cap),
+        frame=None if frame_value is None else parse_frame(frame_value),
+        sensor_origin=None if origin_value is None else _numbers(origin_value, 3, "sensor_origin"),
+        payload=payload,
+    )

@@ -1,0 +1,193 @@
+"""The inference pipeline the routes call: inputs → micro-batched embedding + search → response documents.
+
+Part route: part points (part frame) + instruction → trajectories. Scene route: scene points (sensor frame)
++ instruction(s) → candidate segments → ranking → per step the chosen part → the part route → trajectories
+mapped into the scene frame with the part's 4×4 frame ``T_scene_part``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from typing import Any
+
+import numpy as np
+
+from dme.data.types import Trajectory
+from dme.language import tokenize
+from dme.trajectory import transform
+from index_builder.artifact import Artifact
+from index_builder.inputs import part_inputs
+from service.batching import MicroBatcher
+
+
+class Timer:
+    """Per-stage wall-clock timings in milliseconds."""
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+        self._last = self.t0
+        self.ms: dict[str, float] = {}
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.ms[stage] = self.ms.get(stage, 0.0) + (now - self._last) * 1000.0
+        self._last = now
+
+    def total(self) -> dict[str, float]:
+        return {
+            **{k: round(v, 3) for k, v in self.ms.items()},
+            "total": round((time.perf_counter() - self.t0) * 1e3, 3),
+        }
+
+
+def waypoints_json(traj: Trajectory) -> list[dict[str, Any]]:
+    return traj.to_dicts()
+
+
+def trajectory_hits(artifact: Artifact, scores: np.ndarray, ids: np.ndarray, frame: np.ndarray) -> list[dict[str, Any]]:
+    """Response records of the retrieved trajectories, 15 waypoints in the part and in the scene frame."""
+    lib = artifact.library
+    out = []
+    for s, i in zip(scores.tolist(), ids.tolist(), strict=True):
+        if i < 0:
+            continue
+        row = lib.row_of[int(i)]
+        entry = lib.entries[row]
+        traj = lib.normalized_trajectory(row)
+        out.append(
+            {
+                "id": int(i),
+                "score": float(s),
+                "demo_id": entry.demo_id,
+                "source": {
+                    "object_id": entry.object_id,
+                    "part_name": entry.part_name,
+                    "instruction": entry.instruction,
+                },
+                "waypoints_part": waypoints_json(traj),
+                "waypoints_scene": waypoints_json(transform(traj, frame)),
+            }
+        )
+    return out
+
+
+def confidence(scores: np.ndarray) -> dict[str, float | None]:
+    """The gap between the first and second similarity: small → ambiguous, the robot may ask for help."""
+    s = [float(v) for v in scores.tolist()]
+    return {"top_score": s[0] if s else None, "gap": (s[0] - s[1]) if len(s) > 1 else None}
+
+
+async def retrieve(
+    artifact: Artifact,
+    batcher: MicroBatcher,
+    executor: Executor,
+    part_points: np.ndarray,
+    instruction: str,
+    k: int,
+    timer: Timer,
+    scene_points: np.ndarray | None = None,
+    sensor_origin: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(scores, ids) of the top k (at least 2 are searched so a confidence gap exists)."""
+    loop = asyncio.get_running_loop()
+    tokens = tokenize(instruction)
+    pc, bow = await loop.run_in_executor(
+        executor, part_inputs, artifact.model, part_points, tokens, scene_points, sensor_origin
+    )
+    timer.lap("inputs")
+    kk = min(max(k, 2), len(artifact.library))
+    scores, ids = await batcher.submit(artifact, pc, bow, kk)
+    timer.lap("embed_search")
+    return scores, ids
+
+
+async def infer_part(
+    artifact: Artifact,
+    batcher: MicroBatcher,
+    executor: Executor,
+    points: np.ndarray,
+    instruction: str,
+    k: int,
+    frame: np.ndarray | None,
+    timer: Timer,
+) -> dict[str, Any]:
+    T = np.eye(4) if frame is None else frame
+    scores, ids = await retrieve(artifact, batcher, executor, points, instruction, k, timer)
+    doc = {
+        "instruction": instruction,
+        "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], T),
+        "confidence": confidence(scores),
+        "transform": T.tolist(),
+        "artifact_version": artifact.version,
+    }
+    timer.lap("respond")
+    doc["timings_ms"] = timer.total()
+    return doc
+
+
+# ---- scene route ---------------------------------------------------------------------------------------------
+
+
+def segment_record(indices: np.ndarray, scene_points: np.ndarray, frame: np.ndarray, score: float | None) -> dict:
+    pts = scene_points[indices]
+    return {
+        "point_indices": indices.astype(int).tolist(),
+        "n_points": len(indices),
+        "bbox_min": pts.min(axis=0).astype(float).tolist(),
+        "bbox_max": pts.max(axis=0).astype(float).tolist(),
+        "frame": np.asarray(frame, float).tolist(),
+        "score": score,
+    }
+
+
+async def infer_scene(
+    artifact: Artifact,
+    batcher: MicroBatcher,
+    executor: Executor,
+    seg_executor: Executor,
+    points: np.ndarray,
+    instructions: Sequence[str],
+    k: int,
+    sensor_origin: np.ndarray | None,
+    timer: Timer,
+) -> dict[str, Any]:
+    from service import segmenter
+
+    loop = asyncio.get_running_loop()
+    origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, float)
+    candidates = await loop.run_in_executor(seg_executor, segmenter.candidates, points, origin)
+    timer.lap("segmentation")
+    if not candidates:
+        from service.payloads import RequestError
+
+        raise RequestError(
+            422, "no part-sized segment found in the scene; send a cloud of the appliance (metres, sensor frame)"
+        )
+    choices = await loop.run_in_executor(
+        seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions)
+    )
+    timer.lap("ranking")
+    steps = []
+    for instruction, (cand, score) in zip(instructions, choices, strict=True):
+        step_timer = Timer()
+        part_pts, scene_pts_part, origin_part = segmenter.part_frame_inputs(cand, points, origin)
+        scores, ids = await retrieve(
+            artifact, batcher, executor, part_pts, instruction, k, step_timer, scene_pts_part, origin_part
+        )
+        for stage, ms in step_timer.ms.items():
+            timer.ms[stage] = timer.ms.get(stage, 0.0) + ms
+        timer._last = time.perf_counter()
+        steps.append(
+            {
+                "instruction": instruction,
+                "segment": segment_record(cand.indices, points, cand.frame, score),
+                "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], cand.frame),
+                "confidence": confidence(scores),
+                "transform": np.asarray(cand.frame, float).tolist(),
+            }
+        )
+    timer.lap("respond")
+    return {"steps": steps, "artifact_version": artifact.version, "timings_ms": timer.total()}

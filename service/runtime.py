@@ -1,0 +1,81 @@
+"""Everything one running service owns: settings, the artifact holder, executors, the micro-batcher, metrics."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+from index_builder.artifact import Artifact, ModelLoader
+from service.batching import MicroBatcher
+from service.config import Settings
+from service.metrics import Metrics
+from service.state import ArtifactHolder
+
+log = logging.getLogger("dme.service")
+
+
+def pin_threads(settings: Settings) -> None:
+    """Fix torch's, FAISS's (OpenMP) and Open3D's thread use so they do not oversubscribe the cores."""
+    os.environ.setdefault("OMP_NUM_THREADS", str(settings.faiss_threads))
+    import faiss
+    import torch
+
+    torch.set_num_threads(settings.torch_threads)
+    with contextlib.suppress(RuntimeError):  # already set in this process (e.g. a second app in tests)
+        torch.set_num_interop_threads(1)
+    faiss.omp_set_num_threads(settings.faiss_threads)
+
+
+def resolve_loader(spec: str) -> ModelLoader:
+    """``"package.module:function"`` → the function."""
+    import importlib
+
+    module, sep, name = spec.partition(":")
+    if not sep:
+        raise ValueError(f"DME_MODEL_LOADER {spec!r}: expected 'module:function'")
+    return getattr(importlib.import_module(module), name)
+
+
+@dataclass(eq=False)
+class Runtime:
+    settings: Settings
+    model_loader: ModelLoader | None = None
+    metrics: Metrics = field(default_factory=Metrics)
+
+    def __post_init__(self) -> None:
+        if self.model_loader is None and self.settings.model_loader:
+            self.model_loader = resolve_loader(self.settings.model_loader)
+        self.holder = ArtifactHolder(self.model_loader)
+        self.holder.on_swap = self._on_swap
+        # one thread runs every embedding + search batch (torch/FAISS use their own pinned pools inside it)
+        self.compute_executor = ThreadPoolExecutor(1, thread_name_prefix="dme-compute")
+        # input preparation (grids) and segmentation (Open3D): sized by DME_SEGMENTATION_WORKERS
+        self.cpu_executor = ThreadPoolExecutor(self.settings.segmentation_workers, thread_name_prefix="dme-cpu")
+        self.loader_executor = ThreadPoolExecutor(1, thread_name_prefix="dme-loader")
+        self.batcher = MicroBatcher(
+            self.compute_executor,
+            max_batch=self.settings.batch_max_size,
+            max_delay_s=self.settings.batch_max_delay_ms / 1000.0,
+            on_batch=self.metrics.batch_size.observe,
+        )
+
+    def _on_swap(self, art: Artifact) -> None:
+        self.metrics.library_size.set(len(art.library))
+        log.info("serving artifact %s (%d trajectories) from %s", art.version, len(art.library), art.path)
+
+    async def start(self) -> None:
+        pin_threads(self.settings)
+        await self.batcher.start()
+        try:
+            await self.holder.reload(self.settings.artifact, self.loader_executor)
+        except Exception as exc:  # start anyway: /healthz answers, /readyz says why it is not ready
+            self.holder.last_error = str(exc)
+            log.error("could not load artifact %s: %s", self.settings.artifact, exc)
+
+    async def stop(self) -> None:
+        await self.batcher.stop()
+        for ex in (self.compute_executor, self.cpu_executor, self.loader_executor):
+            ex.shutdown(wait=False, cancel_futures=True)

@@ -1,0 +1,113 @@
+"""Response schemas (the OpenAPI contract the client and the fuzz tests share). Routes build plain dicts of
+this shape and return them without re-validation (cheaper on the hot path)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel
+
+
+class WaypointOut(BaseModel):
+    gripper: Literal["open", "closed", "holding"]
+    position: list[float]
+    orientation: list[float]  # xyzw
+
+
+class SourceOut(BaseModel):
+    object_id: str
+    part_name: str | None
+    instruction: str | None
+
+
+class TrajectoryHit(BaseModel):
+    id: int
+    score: float
+    demo_id: str
+    source: SourceOut
+    waypoints_part: list[WaypointOut]
+    waypoints_scene: list[WaypointOut]
+
+
+class Confidence(BaseModel):
+    top_score: float | None
+    gap: float | None
+
+
+class PartInferenceOut(BaseModel):
+    instruction: str
+    trajectories: list[TrajectoryHit]
+    confidence: Confidence
+    transform: list[list[float]]
+    artifact_version: str
+    timings_ms: dict[str, float]
+
+
+class SegmentOut(BaseModel):
+    point_indices: list[int]
+    n_points: int
+    bbox_min: list[float]
+    bbox_max: list[float]
+    frame: list[list[float]]
+    score: float | None
+
+
+class StepOut(BaseModel):
+    instruction: str
+    segment: SegmentOut
+    trajectories: list[TrajectoryHit]
+    confidence: Confidence
+    transform: list[list[float]]
+
+
+class SceneInferenceOut(BaseModel):
+    steps: list[StepOut]
+    artifact_version: str
+    timings_ms: dict[str, float]
+
+
+class LibraryTrajectoryOut(BaseModel):
+    id: int
+    demo_id: str
+    pair_id: int
+    source: SourceOut
+    waypoints: list[WaypointOut]  # 15 normalised waypoints, part frame
+    raw_waypoints: list[WaypointOut]  # as demonstrated, part frame
+    artifact_version: str
+
+
+class IndexOut(BaseModel):
+    artifact_version: str
+    format_version: int
+    created_utc: str | None
+    path: str
+    counts: dict[str, int]
+    index: dict[str, object]
+    dataset: dict[str, object]
+    packages: dict[str, str]
+    segments: bool
+
+
+class HealthOut(BaseModel):
+    status: str
+
+
+class ReadyOut(BaseModel):
+    ready: bool
+    artifact_version: str | None = None
+    detail: str | None = None
+
+
+class ReloadIn(BaseModel):
+    artifact: str | None = None  # default: the configured DME_ARTIFACT path
+
+
+class ReloadOut(BaseModel):
+    artifact_version: str
+    previous_version: str | None
+    path: str
+    trajectories: int
+
+
+class ErrorOut(BaseModel):
+    detail: str
