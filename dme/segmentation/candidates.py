@@ -1,0 +1,394 @@
+"""Part candidates from a raw scene: Difference-of-Normals over-segmentation (method.md §3 "Multiple segmentations").
+
+    from dme.segmentation.candidates import SegmentationConfig, generate_candidates
+    result = generate_candidates(scene.points, sensor_origin=scene.sensor_origin)
+    for c in result.candidates:
+        c.indices   # rows of the INPUT cloud (for IoU against labels and for the service's mask)
+        c.frame     # T_scene_part 4×4 (see dme/segmentation/frames.py)
+
+Pipeline (Open3D where it has the operation, numpy for what it lacks):
+
+1. voxel down-sampling (numpy, the same voxel averaging as Open3D's ``voxel_down_sample`` but keeping the
+   input→voxel map, which Open3D only offers as slow per-voxel lists);
+2. optional removal of dominant planes (walls, tables): Open3D RANSAC ``segment_plane``; a plane is removed only when
+   it holds ≥ ``plane_min_fraction`` of the points and is wider than ``plane_min_extent`` (so the appliance's own
+   front panel stays);
+3. normals at a small and a large radius (Open3D ``estimate_normals``), oriented towards the sensor
+   (``orient_normals_towards_camera_location``);
+4. Difference of Normals Δn̂ = (n̂_s − n̂_l)/2 (Ioannou et al. 2012); points with ‖Δn̂‖ > threshold are kept;
+5. Euclidean clustering = Open3D ``cluster_dbscan(eps, min_points=1)`` + our own min/max cluster sizes;
+6. completion: DoN lights the rims and sides of a part, not always its flat top, so each cluster is completed with the
+   points inside its footprint that stand above the body surface around it (the surface fitted to the ring of
+   neighbouring low-DoN points); that ring also gives the body normal used for the part frame;
+7. removal of segments too big (or too small) for a hand: extent along principal axes > ``max_extent`` (25 cm);
+8. two parameter sets (``scales``) run on the same normals cache; near-identical candidates (IoU ≥ ``dedup_iou``)
+   are merged, keeping the first;
+9. every candidate is mapped back to the rows of the input cloud, and gets a part frame (:mod:`.frames`).
+
+Run the tests: ``pytest tests/segmentation/test_candidates.py``; timing: ``python benchmarks/bench_segmentation.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from dme.segmentation.frames import part_frame
+from dme.segmentation.io import DEFAULT_MAX_POINTS, validate_point_cloud
+
+o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+
+_Item = tuple[int, np.ndarray, np.ndarray, np.ndarray | None]  # (scale, kept-cloud indices, body normal, surface)
+
+
+@dataclass(frozen=True)
+class ScaleParams:
+    """One DoN parameter set: the two normal radii (m), the ‖Δn̂‖ threshold and the clustering distance (m)."""
+
+    radius_small: float
+    radius_large: float
+    don_threshold: float
+    cluster_eps: float
+
+
+@dataclass(frozen=True)
+class SegmentationConfig:
+    """Parameters of :func:`generate_candidates` (lengths in metres; point counts after down-sampling)."""
+
+    voxel_size: float = 0.004
+    remove_planes: bool = True
+    max_planes: int = 2
+    plane_distance: float = 0.008
+    plane_min_fraction: float = 0.15
+    plane_min_extent: float = 0.6
+    plane_iterations: int = 150
+    plane_sample: int = 4000  # RANSAC runs on at most this many points; inliers are then taken over all points
+    scales: tuple[ScaleParams, ...] = (
+        ScaleParams(radius_small=0.010, radius_large=0.040, don_threshold=0.20, cluster_eps=0.009),
+        ScaleParams(radius_small=0.016, radius_large=0.070, don_threshold=0.15, cluster_eps=0.013),
+    )
+    max_nn_small: int = 30
+    max_nn_large: int = 60
+    large_cells: float = 4.0  # large-radius normals are estimated on cells of radius_large / large_cells
+    min_cluster_points: int = 12
+    max_cluster_points: int = 6000
+    min_extent: float = 0.015
+    max_extent: float = 0.25  # "too big for a hand"
+    fill: bool = True
+    merge_pass: bool = True  # re-cluster the completed clusters together (see the module docstring, step 6)
+    fill_margin: float = 0.025
+    fill_height: float = 0.004
+    dedup_iou: float = 0.8
+    max_points: int = DEFAULT_MAX_POINTS
+    threads: int = 2
+    seed: int = 0
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)  # scene up axis, for the part frame (frames.py)
+    user_right: tuple[float, float, float] | None = None  # None: from the view direction
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """One part candidate: rows of the input cloud, their points (scene frame) and the part frame T_scene_part."""
+
+    indices: np.ndarray  # (m,) int64 rows of the input cloud, sorted
+    points: np.ndarray  # (m, 3) float32, scene frame
+    frame: np.ndarray  # (4, 4) T_scene_part
+    body_normal: np.ndarray  # (3,) unit normal of the body surface behind the candidate, towards the sensor
+    scale: int  # index of the parameter set that produced it
+    voxels: np.ndarray = field(repr=False)  # (k,) indices into the down-sampled cloud
+
+    def __len__(self) -> int:
+        return int(self.indices.shape[0])
+
+    def part_points(self) -> np.ndarray:
+        """The candidate's points in its own part frame."""
+        R, t = self.frame[:3, :3], self.frame[:3, 3]
+        return ((self.points - t) @ R).astype(np.float32)
+
+
+@dataclass(eq=False)
+class SegmentationResult:
+    candidates: list[Candidate]
+    sensor_origin: np.ndarray
+    down_points: np.ndarray  # (M, 3) down-sampled cloud
+    down_index: np.ndarray  # (N,) input row → down-sampled point
+    kept: np.ndarray  # (M,) bool: not removed as a dominant plane
+    timings: dict[str, float]  # seconds per stage
+
+
+# --------------------------------------------------------------------------------------------------------------
+# helpers
+
+
+@contextmanager
+def _timed(timings: dict[str, float], name: str) -> Iterator[None]:
+    t0 = time.perf_counter()
+    yield
+    timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
+
+
+def pin_threads(n: int) -> None:
+    """Cap Open3D's (and OpenMP's, for libraries started later) worker threads at ``n``."""
+    os.environ.setdefault("OMP_NUM_THREADS", str(n))
+    o3d.utility.set_max_threads(n) if hasattr(o3d.utility, "set_max_threads") else None
+
+
+def voxel_downsample(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Average the points of each ``voxel``-sized cell → (M,3) centroids and the (N,) input→cell map.
+
+    Same cells and averages as Open3D's ``voxel_down_sample`` (tested), in a deterministic order.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    lo = p.min(axis=0) - voxel * 0.5
+    key = np.floor((p - lo) / voxel).astype(np.int64)
+    dims = key.max(axis=0) + 1
+    flat = (key[:, 0] * dims[1] + key[:, 1]) * dims[2] + key[:, 2]
+    _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    sums = np.zeros((counts.size, 3))
+    for k in range(3):
+        sums[:, k] = np.bincount(inv, weights=p[:, k], minlength=counts.size)
+    return sums / counts[:, None], inv
+
+
+def estimate_sensor_origin(points: np.ndarray) -> np.ndarray:
+    """A sensor position when none is given.
+
+    Point clouds in the sensor frame (Kinect, Kinect Fusion exports) have the camera at the origin, outside the
+    cloud's bounding box: then the origin is returned. Otherwise the scene is taken to follow the synthetic scenes'
+    convention (z up, the user at −y) and the sensor to stand 1 m + the cloud's extent in front of (−y) and half
+    that above the centroid.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    if np.any(lo > 0) or np.any(hi < 0):
+        return np.zeros(3)
+    centre = points.mean(axis=0).astype(np.float64)
+    d = 1.0 + float((hi - lo).max())
+    return centre + np.array([0.0, -d, 0.5 * d])
+
+
+def _pcd(points: np.ndarray) -> o3d.geometry.PointCloud:
+    return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
+
+
+def _normals(pcd: o3d.geometry.PointCloud, radius: float, max_nn: int, origin: np.ndarray) -> np.ndarray:
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=max_nn))
+    pcd.orient_normals_towards_camera_location(origin.astype(np.float64))
+    return np.asarray(pcd.normals).copy()
+
+
+def remove_dominant_planes(points: np.ndarray, config: SegmentationConfig) -> np.ndarray:
+    """(M,) bool mask of points NOT on a dominant plane (wall, table); RANSAC via Open3D ``segment_plane``."""
+    keep = np.ones(len(points), bool)
+    if not config.remove_planes:
+        return keep
+    o3d.utility.random.seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    for _ in range(config.max_planes):
+        idx = np.nonzero(keep)[0]
+        if idx.size < 100:
+            break
+        sample = idx if idx.size <= config.plane_sample else rng.choice(idx, config.plane_sample, replace=False)
+        model, _ = _pcd(points[sample]).segment_plane(config.plane_distance, 3, config.plane_iterations)
+        a, b, c, d = model
+        dist = np.abs(points[idx] @ np.array([a, b, c]) + d) / max(float(np.linalg.norm([a, b, c])), 1e-12)
+        inliers = idx[dist < config.plane_distance]
+        if inliers.size < config.plane_min_fraction * idx.size:
+            break
+        pts = points[inliers]
+        if float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) < config.plane_min_extent:
+            break  # the biggest plane left is the appliance's own panel: keep it
+        keep[inliers] = False
+    return keep
+
+
+def principal_extent(points: np.ndarray) -> float:
+    """Largest side of the principal-axes bounding box of ``points`` (m)."""
+    if len(points) < 2:
+        return 0.0
+    c = points - points.mean(axis=0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    proj = c @ vt.T
+    return float((proj.max(axis=0) - proj.min(axis=0)).max())
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the pipeline
+
+
+def generate_candidates(
+    points: np.ndarray,
+    sensor_origin: np.ndarray | None = None,
+    config: SegmentationConfig | None = None,
+    timings: dict[str, float] | None = None,
+) -> SegmentationResult:
+    """Over-segment a scene into part candidates (see the module docstring); ``points`` (N,3) in the scene frame."""
+    cfg = config or SegmentationConfig()
+    pin_threads(cfg.threads)
+    t: dict[str, float] = {} if timings is None else timings
+    pts = validate_point_cloud(points, cfg.max_points, "scene point cloud")
+    origin = estimate_sensor_origin(pts) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
+
+    with _timed(t, "downsample"):
+        down, down_index = voxel_downsample(pts, cfg.voxel_size)
+    with _timed(t, "planes"):
+        kept = remove_dominant_planes(down, cfg)
+    kidx = np.nonzero(kept)[0]
+    kpts = down[kidx]
+    if kidx.size < cfg.min_cluster_points:
+        return SegmentationResult([], origin, down.astype(np.float32), down_index, kept, t)
+
+    with _timed(t, "normals"):
+        pcd = _pcd(kpts)
+        normals: dict[float, np.ndarray] = {}
+        for s in cfg.scales:
+            if s.radius_small not in normals:
+                normals[s.radius_small] = _normals(pcd, s.radius_small, cfg.max_nn_small, origin)
+            if s.radius_large not in normals:
+                # large-radius normals on a coarser copy (cell = r_l / large_cells), copied to the points of each
+                # cell: the same scale at ~1/10 of the neighbours (a radius search at full density is the bottleneck)
+                cell = max(cfg.voxel_size, s.radius_large / cfg.large_cells)
+                coarse, cmap = voxel_downsample(kpts, cell)
+                normals[s.radius_large] = _normals(_pcd(coarse), s.radius_large, cfg.max_nn_large, origin)[cmap]
+    with _timed(t, "don"):
+        dons = [np.linalg.norm(normals[s.radius_small] - normals[s.radius_large], axis=1) / 2 for s in cfg.scales]
+    tree = cKDTree(kpts)
+    completed: list[_Item] = []
+    for si, (s, don) in enumerate(zip(cfg.scales, dons, strict=True)):
+        nl = normals[s.radius_large]
+        with _timed(t, "clustering"):
+            clusters = _euclidean_clusters(kpts, np.nonzero(don > s.don_threshold)[0], s.cluster_eps, cfg)
+        with _timed(t, "completion"):
+            first = [_grow(kpts, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in clusters]
+            first = [it for it in first if it is not None]
+        if cfg.merge_pass and first:
+            # a part whose DoN response is broken into pieces (the flat top of a long handle bar) is whole again
+            # once the completed pieces are clustered together; both passes are kept (over-segmentation)
+            with _timed(t, "clustering"):
+                union = np.unique(np.concatenate([it[1] for it in first]))
+                merged = _euclidean_clusters(kpts, union, s.cluster_eps, cfg)
+            with _timed(t, "completion"):
+                second = [_grow(kpts, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in merged]
+                completed += [it for it in second if it is not None]
+        completed += first
+    with _timed(t, "completion"):
+        completed = _deduplicate(completed, cfg.dedup_iou)
+    with _timed(t, "frames"):
+        candidates = []
+        for si, grown, body_n, surface in completed:
+            vox_mask = np.zeros(len(down), bool)
+            vox_mask[kidx[grown]] = True
+            rows = np.flatnonzero(vox_mask[down_index])
+            cpts = pts[rows]
+            offset = None if surface is None else float(np.dot(cpts.mean(axis=0) - surface, body_n))
+            frame = part_frame(cpts, body_n, origin, offset, cfg.up, cfg.user_right)
+            candidates.append(Candidate(rows, cpts, frame, body_n, si, kidx[grown]))
+    return SegmentationResult(candidates, origin, down.astype(np.float32), down_index, kept, t)
+
+
+def _euclidean_clusters(kpts: np.ndarray, sel: np.ndarray, eps: float, cfg: SegmentationConfig) -> list[np.ndarray]:
+    """Euclidean clusters of ``kpts[sel]`` (Open3D DBSCAN with min_points=1) within the size bounds."""
+    if sel.size < cfg.min_cluster_points:
+        return []
+    labels = np.asarray(_pcd(kpts[sel]).cluster_dbscan(eps=eps, min_points=1))
+    order = np.argsort(labels, kind="stable")
+    bounds = np.flatnonzero(np.diff(labels[order])) + 1
+    return [
+        sel[g]
+        for g in np.split(order, bounds)
+        if labels[g[0]] >= 0 and cfg.min_cluster_points <= g.size <= cfg.max_cluster_points
+    ]
+
+
+def _grow(
+    kpts: np.ndarray,
+    normals_large: np.ndarray,
+    don: np.ndarray,
+    threshold: float,
+    tree: cKDTree,
+    members: np.ndarray,
+    origin: np.ndarray,
+    cfg: SegmentationConfig,
+    scale: int,
+) -> _Item | None:
+    """Complete a cluster and apply the hand-size bounds; None when it fails them."""
+    grown, body_n, surface = _complete(kpts, normals_large, don, threshold, tree, members, origin, cfg)
+    if not cfg.min_cluster_points <= grown.size <= cfg.max_cluster_points:
+        return None
+    ext = principal_extent(kpts[grown])
+    if ext < cfg.min_extent or ext > cfg.max_extent:
+        return None
+    return scale, grown, body_n, surface
+
+
+def _complete(
+    kpts: np.ndarray,
+    normals_large: np.ndarray,
+    don: np.ndarray,
+    threshold: float,
+    tree: cKDTree,
+    members: np.ndarray,
+    origin: np.ndarray,
+    cfg: SegmentationConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Grow a DoN cluster by the points in its footprint that stand above the surrounding body surface.
+
+    Returns the grown member indices, the unit body normal (towards the sensor) and a point on the body surface.
+    """
+    cpts = kpts[members]
+    c = cpts.mean(axis=0)
+    radius = float(np.linalg.norm(cpts - c, axis=1).max())
+    near = np.asarray(tree.query_ball_point(c, radius + cfg.fill_margin), dtype=np.int64)
+    is_member = np.zeros(len(kpts), bool)
+    is_member[members] = True
+    ring = near[~is_member[near] & (don[near] <= threshold)]
+    n = normals_large[ring].mean(axis=0) if ring.size >= 5 else normals_large[members].mean(axis=0)
+    if float(np.linalg.norm(n)) < 1e-9:
+        n = origin - c
+    n = n / np.linalg.norm(n)
+    if float(np.dot(n, origin - c)) < 0:
+        n = -n
+    if ring.size < 5:
+        return np.sort(members), n, None
+    base = float(np.median((kpts[ring] - c) @ n))
+    surface = c + base * n
+    if not cfg.fill:
+        return np.sort(members), n, surface
+    # footprint: in-plane distance to the nearest member ≤ 1.5 voxels, approximated by the member's in-plane radius
+    rel = kpts[near] - c
+    height = rel @ n - base
+    inplane = rel - np.outer(rel @ n, n)
+    member_inplane = (cpts - c) - np.outer((cpts - c) @ n, n)
+    r_in = float(np.linalg.norm(member_inplane, axis=1).max()) + cfg.voxel_size
+    add = near[(height > cfg.fill_height) & (np.linalg.norm(inplane, axis=1) <= r_in)]
+    return np.union1d(members, add), n, surface
+
+
+def _deduplicate(items: list[_Item], iou_threshold: float) -> list[_Item]:
+    """Drop candidates whose IoU with an earlier one is ≥ ``iou_threshold`` (index arrays are sorted)."""
+    out: list[_Item] = []
+    for item in items:
+        idx = item[1]
+        dup = False
+        for other in out:
+            inter = np.intersect1d(idx, other[1], assume_unique=True).size
+            if inter and inter / (idx.size + other[1].size - inter) >= iou_threshold:
+                dup = True
+                break
+        if not dup:
+            out.append(item)
+    return out
+
+
+def candidate_iou(rows: np.ndarray, truth_mask: np.ndarray) -> float:
+    """IoU of a candidate's input rows with a boolean ground-truth mask over the input cloud."""
+    inter = int(np.count_nonzero(truth_mask[rows]))
+    union = rows.size + int(np.count_nonzero(truth_mask)) - inter
+    return inter / union if union else 0.0
