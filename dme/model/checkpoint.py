@@ -1,0 +1,206 @@
+"""Self-describing checkpoints: a directory that says how it was made and rebuilds its inputs.
+
+ckpt/
+  model.safetensors    weights (no pickle)
+  config.json          the full RunConfig: `dme train --config ckpt/config.json --out ...` reproduces it
+  vocab.json           the training vocabulary (<unk> first)
+  normalization.json   the input scaling constants (point-cloud scale, trajectory mean/std, grid kind)
+  meta.json            data content hash, seed, fold, metrics, versions, parameter count
+
+from dme.model.checkpoint import load_checkpoint
+m = load_checkpoint("ckpt")
+pc, bow = m.pair_inputs(pair)                          # or m.pair_inputs((points, tokens)), or keywords
+z_pl = m.embed_pairs(pc, bow)                          # (B, 25) float32
+z_t = m.embed_trajectories(m.trajectory_inputs(trajs)) # (B, 25) float32
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+
+from dme.data.dataset import Dataset
+from dme.data.types import Pair, Trajectory
+from dme.language import Vocabulary
+from dme.model.config import RunConfig
+from dme.model.inputs import Normalization, bag_of_words, raw_pc_feature
+from dme.model.network import DMENetwork, parameter_count
+from dme.model.train import TrainedModel
+
+FORMAT_VERSION = 1
+FILES = ("model.safetensors", "config.json", "vocab.json", "normalization.json", "meta.json")
+
+
+def _versions() -> dict[str, str]:
+    import safetensors
+
+    import dme
+
+    return {
+        "dme": getattr(dme, "__version__", "0.1.0"),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "safetensors": safetensors.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def save_checkpoint(
+    directory: str | Path,
+    trained: TrainedModel,
+    dataset: Dataset | None = None,
+    fold: int | str | None = None,
+    metrics: dict[str, Any] | None = None,
+) -> Path:
+    """Write ``trained`` into ``directory`` (created; existing checkpoint files are replaced)."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().contiguous().clone() for k, v in trained.network.state_dict().items()}
+    save_file(state, str(out / "model.safetensors"), metadata={"format": str(FORMAT_VERSION)})
+    (out / "config.json").write_text(trained.config.to_json() + "\n")
+    (out / "vocab.json").write_text(trained.vocab.to_json() + "\n")
+    (out / "normalization.json").write_text(trained.norm.to_json() + "\n")
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "method": trained.config.method,
+        "dataset": dataset.name if dataset is not None else trained.config.dataset,
+        "data_content_hash": dataset.content_hash if dataset is not None else None,
+        "fold": trained.config.fold if fold is None else fold,
+        "seed": trained.config.train.seed,
+        "parameters": parameter_count(trained.network),
+        "metrics": metrics if metrics is not None else trained.best,
+        "history": trained.history,
+        "train_seconds": trained.seconds,
+        "versions": _versions(),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    (out / "meta.json").write_text(json.dumps(meta, indent=1, default=float) + "\n")
+    return out
+
+
+def _build_network(config: RunConfig) -> torch.nn.Module:
+    if config.method == "sung2015":
+        from dme.model.sung2015 import Sung2015Network
+
+        return Sung2015Network(config.model)
+    return DMENetwork(config.model)
+
+
+@dataclass
+class LoadedModel:
+    """A checkpoint ready for inference (the service's view of the model)."""
+
+    network: torch.nn.Module
+    config: RunConfig
+    vocab: Vocabulary
+    norm: Normalization
+    meta: dict[str, Any]
+    path: Path
+
+    @property
+    def embedding_dim(self) -> int:
+        return self.config.model.embed_dim
+
+    def _check_dme(self) -> DMENetwork:
+        if not isinstance(self.network, DMENetwork):
+            raise TypeError(f"{self.config.method} checkpoints have no separate embeddings; use score_all")
+        return self.network
+
+    def embed_pairs(self, pc: np.ndarray, bow: np.ndarray) -> np.ndarray:
+        """(B, D_p) normalised point-cloud inputs and (B, |V|) bags of words → (B, 25) float32 Φ_PL."""
+        net = self._check_dme()
+        with torch.no_grad():
+            z = net.embed_pl(torch.as_tensor(np.asarray(pc, np.float32)), torch.as_tensor(np.asarray(bow, np.float32)))
+        return z.numpy().astype(np.float32, copy=False)
+
+    def embed_trajectories(self, traj150: np.ndarray) -> np.ndarray:
+        """(B, 150) **normalised** trajectory inputs (see :meth:`trajectory_inputs`) → (B, 25) float32 Φ_T."""
+        net = self._check_dme()
+        with torch.no_grad():
+            z = net.embed_traj(torch.as_tensor(np.asarray(traj150, np.float32)))
+        return z.numpy().astype(np.float32, copy=False)
+
+    def trajectory_inputs(self, trajs: Sequence[Trajectory] | np.ndarray) -> np.ndarray:
+        """Raw trajectories (or their raw (B,150) encodings) → the network's normalised (B,150) inputs."""
+        if isinstance(trajs, np.ndarray):
+            enc = trajs.reshape(-1, 150)
+        else:
+            from dme.trajectory import encode_batch
+
+            enc = encode_batch(list(trajs))
+        return self.norm.traj(enc)
+
+    def pair_inputs(
+        self,
+        pair_or_points_and_tokens: Pair | tuple[np.ndarray, Sequence[str]] | None = None,
+        *,
+        points: np.ndarray | None = None,
+        tokens: Sequence[str] | None = None,
+        text: str | None = None,
+        scene_points: np.ndarray | None = None,
+        sensor_origin: np.ndarray | None = None,
+        grid: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(1, D_p), (1, |V|) network inputs, built as in training.
+
+        Accepts a :class:`Pair` (its grid or part points; for scenes pass ``scene_points``/``sensor_origin``,
+        part frame), a ``(points, tokens)`` tuple, or keywords (``points``/``grid`` and ``tokens``/``text``).
+        ``scene_points`` are the scene's other points and ``sensor_origin`` the camera, both in the part frame.
+        """
+        from dme.grids import coarse_grid, compact_grids
+        from dme.language import tokenize
+
+        if isinstance(pair_or_points_and_tokens, Pair):
+            pair = pair_or_points_and_tokens
+            tokens = pair.instruction.tokens
+            if self.norm.pc_features == "coarse" or pair.part is None:
+                raw = raw_pc_feature(None, pair, self.norm.pc_features, use_scene=False)
+            else:
+                raw = compact_grids(pair.part.points, scene_points, sensor_origin)
+        else:
+            if pair_or_points_and_tokens is not None:
+                points, tokens = pair_or_points_and_tokens
+            if tokens is None:
+                if text is None:
+                    raise ValueError("pair_inputs: give tokens or text")
+                tokens = tokenize(text)
+            if grid is not None:
+                raw = np.asarray(grid, np.float32).reshape(-1)
+            elif points is None:
+                raise ValueError("pair_inputs: give a Pair, points or a grid")
+            elif self.norm.pc_features == "coarse":
+                raw = coarse_grid(np.asarray(points)).reshape(-1)
+            else:
+                raw = compact_grids(np.asarray(points), scene_points, sensor_origin)
+        want = self.config.model.pc_dim
+        if raw.size != want:
+            raise ValueError(f"pair_inputs: point-cloud input has {raw.size} values, the model expects {want}")
+        pc = self.norm.pc(raw.reshape(1, -1))
+        return pc, bag_of_words(self.vocab, [list(tokens)])
+
+
+def load_checkpoint(directory: str | Path) -> LoadedModel:
+    """Load a checkpoint directory written by :func:`save_checkpoint` (never unpickles)."""
+    path = Path(directory)
+    missing = [f for f in FILES if not (path / f).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{path}: not a DME checkpoint (missing {', '.join(missing)})")
+    config = RunConfig.from_json((path / "config.json").read_text())
+    vocab = Vocabulary.from_json((path / "vocab.json").read_text())
+    norm = Normalization.from_json((path / "normalization.json").read_text())
+    meta = json.loads((path / "meta.json").read_text())
+    if len(vocab) != config.model.lang_dim:
+        raise ValueError(f"{path}: vocab.json has {len(vocab)} words, config says lang_dim {config.model.lang_dim}")
+    net = _build_network(config)
+    net.load_state_dict(load_file(str(path / "model.safetensors")), strict=True)
+    net.eval()
+    return LoadedModel(net, config, vocab, norm, meta, path)

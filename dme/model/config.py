@@ -1,0 +1,205 @@
+"""Typed configuration of the DME model and its training; round-trips through JSON, unknown keys fail loudly.
+
+    cfg = RunConfig(dataset="robobarista-derived", fold=1)
+    RunConfig.from_json(cfg.to_json()) == cfg
+    cfg = cfg.override(**{"train.t_s": 8.0, "model.dropout": 0.1})
+
+A checkpoint's ``config.json`` is ``RunConfig.to_json()``; ``dme train --config config.json`` reproduces it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+ACTIVATIONS = ("relu", "tanh", "sigmoid")
+PRETRAIN_MODES = ("embedding", "sda", "none")  # full model | SDA instead of embedding pre-training | none
+MARGIN_MODES = ("loss", "constant")  # Δ-augmented (the paper) | LMNN-like margin 1, no loss augmentation
+PC_FEATURES = ("auto", "coarse", "compact")  # auto: compact (2000-d) when every pair has points, else coarse
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Layer sizes of method.md §3. ``pc_dim``/``lang_dim`` are set from the data at fit time."""
+
+    pc_dim: int = 2000  # D_p: 2000 (two 10³ grids) or 1000 (the real pack's single 10³ grid)
+    lang_dim: int = 231  # |V|: the training-fold vocabulary size, <unk> included
+    traj_dim: int = 150  # D_τ: 15 waypoints × 10
+    h1_pc: int = 250
+    h1_lang: int = 150
+    h2_pl: int = 125
+    h1_traj: int = 100
+    h2_traj: int = 100
+    embed_dim: int = 25  # M
+    activation: str = "relu"
+    embed_activation: bool = False  # a non-linearity on the 25-d embeddings themselves (CJ: ReLU)
+    dropout: float = 0.0  # on the hidden layers during fine-tuning
+
+    def __post_init__(self) -> None:
+        _choice("model.activation", self.activation, ACTIVATIONS)
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"model.dropout: {self.dropout} is not in [0, 1)")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training of method.md §3: relevant/irrelevant sets, loss-augmented hinge, AdaDelta, early stopping."""
+
+    seed: int = 0
+    t_s: float = 8.0  # relevant: Δ(τ*, τ) < t_S
+    t_d: float = 20.0  # irrelevant: Δ(τ*, τ) > t_D
+    alpha: float = 0.2  # loss augmentation of the most-violating search
+    margin: str = "loss"
+    pretrain: str = "embedding"
+    pc_features: str = "auto"
+    use_scene: bool = True  # context cells / ray fill from the dataset's scenes when it has them
+    traj_standardize: bool = True  # z-score the 150-d trajectory inputs (constants in normalization.json)
+    batch_size: int = 128
+    lr: float = 1.0  # AdaDelta
+    rho: float = 0.95
+    weight_decay: float = 0.0
+    max_epochs: int = 40
+    patience: int = 10  # epochs without a better validation accuracy before stopping
+    min_epochs: int = 5
+    # pre-training
+    sda_epochs: int = 30
+    sda_noise: float = 0.2  # masking-noise fraction of the denoising auto-encoders
+    sda_sparsity: float = 1e-3  # L1 weight on the hidden activations
+    sda_batch_size: int = 128
+    sda_lr: float = 1e-3  # Adam for the auto-encoders
+    embed_pretrain_epochs: int = 10  # h2,pl and h2,τ stages
+    threads: int = 1  # torch threads (1: deterministic and cheap for this tiny network)
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        _choice("train.margin", self.margin, MARGIN_MODES)
+        _choice("train.pretrain", self.pretrain, PRETRAIN_MODES)
+        _choice("train.pc_features", self.pc_features, PC_FEATURES)
+        if self.t_s > self.t_d:
+            raise ValueError(f"train.t_s ({self.t_s}) must not exceed train.t_d ({self.t_d})")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything ``dme train`` needs: the data, the fold, the method variant and both configs."""
+
+    dataset: str = "robobarista-derived"
+    data_path: str | None = None
+    dataset_options: dict[str, Any] = field(default_factory=dict)
+    fold: int | str = "all"  # a fold number (train on its training side) or "all" (every object)
+    method: str = "dme"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunConfig:
+        return from_dict(cls, d)
+
+    @classmethod
+    def from_json(cls, text: str) -> RunConfig:
+        return cls.from_dict(json.loads(text))
+
+    def override(self, **dotted: Any) -> RunConfig:
+        """``override(**{"train.t_s": 5, "model.dropout": 0.1, "fold": 2})`` (unknown keys raise)."""
+        d = self.to_dict()
+        for key, value in dotted.items():
+            *path, leaf = key.split(".")
+            node = d
+            for p in path:
+                if p not in node or not isinstance(node[p], dict):
+                    raise KeyError(f"unknown config key {key!r}")
+                node = node[p]
+            if leaf not in node:
+                raise KeyError(f"unknown config key {key!r}")
+            node[leaf] = value
+        return RunConfig.from_dict(d)
+
+
+def _choice(name: str, value: str, options: tuple[str, ...]) -> None:
+    if value not in options:
+        raise ValueError(f"{name}: {value!r} is not one of {', '.join(options)}")
+
+
+def _coerce(tp: Any, value: Any, name: str) -> Any:
+    """Check/convert a JSON value to the annotated type (ints accepted for floats, dataclasses recursed)."""
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise TypeError(f"{name}: expected an object, got {type(value).__name__}")
+        return from_dict(tp, value, prefix=f"{name}.")  # type: ignore[arg-type]
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for arg in typing.get_args(tp):
+            try:
+                return _coerce(arg, value, name)
+            except (TypeError, ValueError) as exc:
+                errors.append(str(exc))
+        raise TypeError(f"{name}: {value!r} matches none of {tp} ({'; '.join(errors)})")
+    if tp is type(None):
+        if value is not None:
+            raise TypeError(f"{name}: expected null")
+        return None
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise TypeError(f"{name}: expected a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{name}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"{name}: expected true/false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{name}: expected a string, got {value!r}")
+        return value
+    if origin is dict or tp is dict:
+        if not isinstance(value, dict):
+            raise TypeError(f"{name}: expected an object")
+        return dict(value)
+    return value
+
+
+def from_dict(cls: type[T], d: dict[str, Any], prefix: str = "") -> T:
+    """Build dataclass ``cls`` from ``d``; unknown keys raise ``KeyError`` naming them."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(d) - set(fields))
+    if unknown:
+        raise KeyError(f"unknown config key(s) {', '.join(prefix + k for k in unknown)}; known: {', '.join(fields)}")
+    hints = typing.get_type_hints(cls)
+    kwargs = {k: _coerce(hints[k], v, prefix + k) for k, v in d.items()}
+    return cls(**kwargs)
+
+
+METHOD_VARIANTS: dict[str, dict[str, Any]] = {
+    "dme": {},
+    "dme-no-pretrain": {"train.pretrain": "none"},
+    "dme-sda": {"train.pretrain": "sda"},
+    "dme-lmnn": {"train.margin": "constant"},
+}
+
+
+def config_for_method(method: str, base: RunConfig | None = None, **overrides: Any) -> RunConfig:
+    """The RunConfig of a named variant (``dme``, ``dme-no-pretrain``, ``dme-sda``, ``dme-lmnn``, ``sung2015``)."""
+    base = base or RunConfig()
+    if method == "sung2015":
+        variant: dict[str, Any] = {"train.margin": "constant"}  # a ranking hinge with margin 1
+    elif method in METHOD_VARIANTS:
+        variant = METHOD_VARIANTS[method]
+    else:
+        raise ValueError(f"unknown method {method!r}; choose one of {', '.join([*METHOD_VARIANTS, 'sung2015'])}")
+    return base.override(method=method, **variant, **overrides)

@@ -1,0 +1,127 @@
+"""The DME variants and the Sung et al. 2015-style model as harness methods (``fit(split)``, ``predict``).
+
+    from dme.model.method import make_method
+    m = make_method("dme")                                  # or dme-no-pretrain, dme-sda, dme-lmnn, sung2015
+    m = make_method("dme", **{"train.t_s": 5.0, "train.max_epochs": 10})
+    m.fit(split); rows = m.predict(split, split.test_pairs)  # pool demo rows, argmax similarity
+
+``predict`` embeds the split's pool trajectories and picks, per pair, the pool demo with the highest similarity.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from dme.data.dataset import Dataset
+from dme.evaluation.protocol import FoldSplit, ProtocolConfig, dataset_dtw_matrix, pair_target
+from dme.model.config import METHOD_VARIANTS, RunConfig, config_for_method
+from dme.model.data import pair_inputs_for
+from dme.model.inputs import demo_encodings
+from dme.model.train import TrainedModel, fit_dme
+
+METHOD_NAMES = (*METHOD_VARIANTS, "sung2015")
+
+
+def fit_split(split: FoldSplit, config: RunConfig) -> TrainedModel:
+    """Train the method named by ``config.method`` on ``split``."""
+    if config.method == "sung2015":
+        from dme.model.sung2015 import fit_sung2015
+
+        return fit_sung2015(split, config)
+    return fit_dme(split, config)
+
+
+@dataclass
+class DMEMethod:
+    """A harness method around one :class:`RunConfig` (the ``method`` field picks DME variant or sung2015)."""
+
+    config: RunConfig
+    name: str = ""
+    trained: TrainedModel | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self.name = self.name or self.config.method
+
+    def fit(self, split: FoldSplit) -> None:
+        self.trained = fit_split(split, self.config)
+
+    def scores(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        """(len(pair_ids), len(split.pool)) similarities (DME) or scores (sung2015)."""
+        if self.trained is None:
+            raise RuntimeError(f"{self.name}: predict() before fit()")
+        t = self.trained
+        pc, bow = pair_inputs_for(split, list(pair_ids), t.vocab, t.norm, t.config.train.use_scene)
+        traj = torch.from_numpy(t.norm.traj(demo_encodings(split.dataset)[np.asarray(split.pool, np.int64)]))
+        t.network.eval()
+        with torch.no_grad():
+            return t.network(pc, bow, traj).numpy()
+
+    def predict(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        if len(pair_ids) == 0:
+            return np.zeros(0, np.int64)
+        s = self.scores(split, pair_ids)
+        return np.asarray(split.pool, np.int64)[np.argmax(s, axis=1)]
+
+
+def make_method(name: str, **overrides: Any) -> DMEMethod:
+    """A harness method: ``name`` ∈ dme, dme-no-pretrain, dme-sda, dme-lmnn, sung2015; ``overrides`` are dotted
+    config keys (``**{"train.t_s": 5.0}``) or, for convenience, bare TrainConfig/ModelConfig field names
+    (``seed=1``, ``max_epochs=10``, ``progress=False``)."""
+    base = RunConfig()
+    dotted: dict[str, Any] = {}
+    train_fields = set(base.train.__dataclass_fields__)
+    model_fields = set(base.model.__dataclass_fields__)
+    for k, v in overrides.items():
+        if "." in k or k in base.__dataclass_fields__:
+            dotted[k] = v
+        elif k in train_fields:
+            dotted[f"train.{k}"] = v
+        elif k in model_fields:
+            dotted[f"model.{k}"] = v
+        else:
+            raise KeyError(f"unknown override {k!r} for method {name!r}")
+    return DMEMethod(config_for_method(name, base, **dotted))
+
+
+def split_for_training(ds: Dataset, fold: int | str, seed: int = 0, val_fraction: float = 0.1) -> FoldSplit:
+    """A fold's split (``fold`` a number), or with ``fold="all"`` a split over every object: a seeded
+    ``val_fraction`` of the objects held out for early stopping, no test objects (the deployable model)."""
+    from dme.evaluation.protocol import make_splits
+
+    dtw = dataset_dtw_matrix(ds)
+    if str(fold) != "all":
+        return make_splits(ds, ProtocolConfig(seed=seed, val_fraction=val_fraction, folds=(int(fold),)), dtw)[0]
+    rng = np.random.default_rng([seed, 0])
+    objects = sorted(ds.folds)
+    n_val = max(1, round(val_fraction * len(objects)))
+    val = frozenset(rng.choice(objects, size=n_val, replace=False).tolist())
+    train = frozenset(objects) - val
+    crowd = ds.crowd_demos_of
+    train_pairs = [p.pair_id for p in ds.pairs if p.object_id in train and crowd.get(p.pair_id)]
+    pool = np.array(sorted(r for p in train_pairs for r in crowd[p]), np.int64)
+    val_pairs, val_targets = [], []
+    for p in ds.pairs:
+        if p.object_id in val:
+            t = pair_target(ds, dtw, p.pair_id)
+            if t is not None:
+                val_pairs.append(p.pair_id)
+                val_targets.append(t)
+    return FoldSplit(
+        dataset=ds,
+        fold=0,
+        train_objects=train,
+        val_objects=val,
+        test_objects=frozenset(),
+        pool=pool,
+        train_pairs=train_pairs,
+        val_pairs=val_pairs,
+        val_targets=np.asarray(val_targets, np.int64),
+        test_pairs=[],
+        test_targets=np.zeros(0, np.int64),
+        dtw=dtw,
+    )

@@ -1,0 +1,193 @@
+"""Training of DME on one fold: pre-training, then loss-augmented fine-tuning of all layers (method.md §3).
+
+    dme train --dataset robobarista-derived --fold 1 --out runs/dme-fold1
+    dme train --dataset synthetic --fold all --out artifacts/dme           # the deployable model
+    dme train --config artifacts/dme/config.json --out artifacts/dme-again  # reproduce a checkpoint
+
+Fine-tuning: for each example (p_i, l_i, τ_i ∈ T_{i,S}) the most violating τ' ∈ T_{i,D} is searched over the whole
+pool at once (``scores + α·Δ`` masked to T_{i,D}), the hinge uses the unscaled Δ, AdaDelta updates every layer,
+and the epoch with the best validation accuracy (DTW-MT of the pick to the target < 10; ties: lower mean DTW-MT)
+is kept; training stops after ``patience`` epochs without improvement.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from dme.evaluation.protocol import FoldSplit
+from dme.language import Vocabulary
+from dme.model.config import RunConfig, TrainConfig
+from dme.model.data import FoldData, build_fold_data
+from dme.model.inputs import Normalization
+from dme.model.losses import margin_hinge
+from dme.model.network import DMENetwork
+from dme.model.pretrain import _adadelta, _batches, pretrain
+
+ACCURACY_THRESHOLD = 10.0
+
+
+@dataclass
+class TrainedModel:
+    """A trained network with everything needed to build its inputs."""
+
+    network: torch.nn.Module
+    vocab: Vocabulary
+    norm: Normalization
+    config: RunConfig
+    history: list[dict[str, float]] = field(default_factory=list)
+    best: dict[str, float] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def seed_everything(seed: int, threads: int) -> torch.Generator:
+    torch.manual_seed(seed)
+    np.random.seed(seed % 2**32)
+    if threads > 0:
+        torch.set_num_threads(threads)
+    return torch.Generator().manual_seed(seed)
+
+
+def validation_scores(net: DMENetwork, data: FoldData) -> dict[str, float]:
+    """Accuracy (%) and mean DTW-MT of the validation picks (argmax similarity over the pool)."""
+    if not data.val_pairs:
+        return {"val_accuracy": float("nan"), "val_dtw": float("nan")}
+    net.eval()
+    with torch.no_grad():
+        s = net(data.val_pc, data.val_bow, data.traj)
+    pick = torch.argmax(s, dim=1)
+    d = data.val_delta[torch.arange(len(pick)), pick]
+    return {"val_accuracy": 100.0 * float((d < ACCURACY_THRESHOLD).float().mean()), "val_dtw": float(d.mean())}
+
+
+def _better(a: dict[str, float], b: dict[str, float] | None) -> bool:
+    if b is None:
+        return True
+    if np.isnan(a["val_accuracy"]):
+        return a["epoch"] > b["epoch"]  # no validation: keep the last epoch
+    return (a["val_accuracy"], -a["val_dtw"]) > (b["val_accuracy"], -b["val_dtw"])
+
+
+def fine_tune(
+    net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator
+) -> tuple[list[dict[str, float]], dict[str, float]]:
+    opt = _adadelta(list(net.parameters()), cfg)
+    history: list[dict[str, float]] = []
+    best: dict[str, float] | None = None
+    best_state = copy.deepcopy(net.state_dict())
+    since = 0
+    bar = tqdm(range(1, cfg.max_epochs + 1), desc="fine-tune", disable=not cfg.progress, leave=False)
+    for epoch in bar:
+        net.train()
+        total, count = 0.0, 0
+        for idx in _batches(len(data.examples), cfg.batch_size, gen):
+            pi, tj = data.examples[idx, 0], data.examples[idx, 1]
+            s = net.embed_pl(data.pc[pi], data.bow[pi]) @ net.embed_traj(data.traj).T  # (B, P)
+            loss, _ = margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+            count += len(idx)
+        row = {"epoch": float(epoch), "loss": total / max(count, 1), **validation_scores(net, data)}
+        history.append(row)
+        bar.set_postfix(
+            loss=f"{row['loss']:.3f}", val_acc=f"{row['val_accuracy']:.1f}", val_dtw=f"{row['val_dtw']:.2f}"
+        )
+        if _better(row, best):
+            best, since = row, 0
+            best_state = copy.deepcopy(net.state_dict())
+        else:
+            since += 1
+            if epoch >= cfg.min_epochs and since >= cfg.patience:
+                break
+    net.load_state_dict(best_state)
+    net.eval()
+    return history, best or {}
+
+
+def fit_dme(split: FoldSplit, config: RunConfig) -> TrainedModel:
+    """Train the DME variant of ``config`` on the training side of ``split``."""
+    t0 = time.perf_counter()
+    cfg = config.train
+    gen = seed_everything(cfg.seed, cfg.threads)
+    data = build_fold_data(split, cfg)
+    mcfg = replace(config.model, pc_dim=int(data.pc.shape[1]), lang_dim=len(data.vocab))
+    config = replace(config, model=mcfg)
+    net = DMENetwork(mcfg)
+    pretrain(net, data, cfg, gen)
+    history, best = fine_tune(net, data, cfg, gen)
+    return TrainedModel(net, data.vocab, data.norm, config, history, best, time.perf_counter() - t0)
+
+
+# ---- the `dme train` command ---------------------------------------------------------------------------------
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``dme train`` (the CLI may call this to build its sub-parser)."""
+    parser.add_argument("--dataset", default=None, help="synthetic | robobarista-derived | robobarista")
+    parser.add_argument("--data-path", default=None)
+    parser.add_argument("--fold", default=None, help="a fold number, or 'all' for the deployable model")
+    parser.add_argument("--method", default=None, help="dme | dme-no-pretrain | dme-sda | dme-lmnn | sung2015")
+    parser.add_argument("--config", default=None, help="a config.json (e.g. a checkpoint's) to start from")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="e.g. train.t_s=5")
+    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--out", required=True, help="checkpoint directory to write")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    from dme.model.config import config_for_method
+
+    path = getattr(args, "config", None)
+    base = RunConfig.from_json(Path(path).read_text()) if path else RunConfig()
+    over: dict[str, Any] = {}
+    if getattr(args, "dataset", None):
+        over["dataset"] = args.dataset
+    if getattr(args, "data_path", None):
+        over["data_path"] = args.data_path
+    fold = getattr(args, "fold", None)
+    if fold is not None:
+        over["fold"] = "all" if str(fold) == "all" else int(fold)
+    if getattr(args, "seed", None) is not None:
+        over["train.seed"] = args.seed
+    if getattr(args, "no_progress", False):
+        over["train.progress"] = False
+    for item in getattr(args, "set", []) or []:
+        key, _, value = item.partition("=")
+        try:
+            over[key] = json.loads(value)
+        except json.JSONDecodeError:
+            over[key] = value
+    method = getattr(args, "method", None)
+    if method:
+        return config_for_method(method, base, **over)
+    return base.override(**over) if over else base
+
+
+def train_cli(args: argparse.Namespace) -> int:
+    """``dme train``: train on a fold's training side (or every object with ``--fold all``), write a checkpoint."""
+    from dme.data import load_dataset
+    from dme.model.checkpoint import save_checkpoint
+    from dme.model.method import fit_split, split_for_training
+
+    config = config_from_args(args)
+    ds = load_dataset(config.dataset, config.data_path, **config.dataset_options)
+    split = split_for_training(ds, config.fold, seed=config.train.seed)
+    trained = fit_split(split, config)
+    metrics = {**trained.best, "train_seconds": trained.seconds}
+    path = save_checkpoint(args.out, trained, dataset=ds, fold=config.fold, metrics=metrics)
+    print(json.dumps({"checkpoint": str(path), **metrics}, indent=1))
+    return 0
+
+
+__all__ = ["TrainConfig", "TrainedModel", "add_train_arguments", "fit_dme", "train_cli"]
