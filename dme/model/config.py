@@ -65,8 +65,9 @@ class TrainConfig:
     rho: float = 0.95
     weight_decay: float = 0.0
     max_epochs: int = 40
-    patience: int = 10  # epochs without a better validation accuracy before stopping
-    min_epochs: int = 5
+    eval_every: int = 50  # steps between validation evaluations (0: once per epoch)
+    patience: int = 10  # evaluations without a better validation accuracy before stopping
+    min_epochs: int = 1
     # pre-training
     sda_epochs: int = 30
     sda_noise: float = 0.2  # masking-noise fraction of the denoising auto-encoders

@@ -19,15 +19,13 @@ from dataclasses import replace
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from dme.evaluation.protocol import FoldSplit
 from dme.model.config import ModelConfig, RunConfig
-from dme.model.data import FoldData, build_fold_data
-from dme.model.losses import margin_hinge
+from dme.model.data import build_fold_data
 from dme.model.network import _ACT
-from dme.model.pretrain import _adadelta, _batches, train_autoencoder
-from dme.model.train import TrainedModel, seed_everything
+from dme.model.pretrain import train_autoencoder
+from dme.model.train import TrainedModel, run_fine_tuning, seed_everything
 
 JOINT_1 = 125
 JOINT_2 = 25
@@ -90,51 +88,6 @@ def time_score_all(net: Sung2015Network, pool_size: int = 962, repeats: int = 10
     return (time.perf_counter() - t0) / repeats
 
 
-def fine_tune_sung(net: Sung2015Network, data: FoldData, config: RunConfig, gen: torch.Generator) -> tuple[list, dict]:
-    import copy
-
-    cfg = config.train
-    opt = _adadelta(list(net.parameters()), cfg)
-    history: list[dict[str, float]] = []
-    best: dict[str, float] | None = None
-    best_state = copy.deepcopy(net.state_dict())
-    since = 0
-    bar = tqdm(range(1, cfg.max_epochs + 1), desc="sung2015", disable=not cfg.progress, leave=False)
-    for epoch in bar:
-        net.train()
-        total, count = 0.0, 0
-        for idx in _batches(len(data.examples), cfg.batch_size, gen):
-            pi, tj = data.examples[idx, 0], data.examples[idx, 1]
-            s = net(data.pc[pi], data.bow[pi], data.traj)
-            loss, _ = margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-            count += len(idx)
-        net.eval()
-        with torch.no_grad():
-            pick = torch.argmax(net(data.val_pc, data.val_bow, data.traj), dim=1)
-        d = data.val_delta[torch.arange(len(pick)), pick] if len(pick) else torch.zeros(0)
-        row = {
-            "epoch": float(epoch),
-            "loss": total / max(count, 1),
-            "val_accuracy": 100.0 * float((d < 10).float().mean()) if len(d) else float("nan"),
-            "val_dtw": float(d.mean()) if len(d) else float("nan"),
-        }
-        history.append(row)
-        bar.set_postfix(loss=f"{row['loss']:.3f}", val_acc=f"{row['val_accuracy']:.1f}")
-        if best is None or (row["val_accuracy"], -row["val_dtw"]) > (best["val_accuracy"], -best["val_dtw"]):
-            best, since, best_state = row, 0, copy.deepcopy(net.state_dict())
-        else:
-            since += 1
-            if epoch >= cfg.min_epochs and since >= cfg.patience:
-                break
-    net.load_state_dict(best_state)
-    net.eval()
-    return history, best or {}
-
-
 def fit_sung2015(split: FoldSplit, config: RunConfig) -> TrainedModel:
     t0 = time.perf_counter()
     cfg = config.train
@@ -149,5 +102,5 @@ def fit_sung2015(split: FoldSplit, config: RunConfig) -> TrainedModel:
         for layer, x, desc in stages:
             params = list(layer.parameters())
             train_autoencoder(lambda v, layer=layer: act(layer(v)), params, x, layer.out_features, cfg, gen, desc)
-    history, best = fine_tune_sung(net, data, config, gen)
+    history, best = run_fine_tuning(net, data, cfg, gen, "sung2015")
     return TrainedModel(net, data.vocab, data.norm, config, history, best, time.perf_counter() - t0)

@@ -57,62 +57,84 @@ def seed_everything(seed: int, threads: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def validation_scores(net: DMENetwork, data: FoldData) -> dict[str, float]:
-    """Accuracy (%) and mean DTW-MT of the validation picks (argmax similarity over the pool)."""
-    if not data.val_pairs:
-        return {"val_accuracy": float("nan"), "val_dtw": float("nan")}
-    net.eval()
-    with torch.no_grad():
-        s = net(data.val_pc, data.val_bow, data.traj)
-    pick = torch.argmax(s, dim=1)
-    d = data.val_delta[torch.arange(len(pick)), pick]
-    return {"val_accuracy": 100.0 * float((d < ACCURACY_THRESHOLD).float().mean()), "val_dtw": float(d.mean())}
-
-
 def _better(a: dict[str, float], b: dict[str, float] | None) -> bool:
     if b is None:
         return True
     if np.isnan(a["val_accuracy"]):
-        return a["epoch"] > b["epoch"]  # no validation: keep the last epoch
+        return a["step"] > b["step"]  # no validation: keep the last evaluation
     return (a["val_accuracy"], -a["val_dtw"]) > (b["val_accuracy"], -b["val_dtw"])
 
 
-def fine_tune(
-    net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator
+def validation_of(net: torch.nn.Module, data: FoldData) -> dict[str, float]:
+    """Accuracy (%) and mean DTW-MT of the validation picks of any network scoring (pairs × pool)."""
+    if not data.val_pairs:
+        return {"val_accuracy": float("nan"), "val_dtw": float("nan")}
+    net.eval()
+    with torch.no_grad():
+        pick = torch.argmax(net(data.val_pc, data.val_bow, data.traj), dim=1)
+    d = data.val_delta[torch.arange(len(pick)), pick]
+    return {"val_accuracy": 100.0 * float((d < ACCURACY_THRESHOLD).float().mean()), "val_dtw": float(d.mean())}
+
+
+def run_fine_tuning(
+    net: torch.nn.Module, data: FoldData, cfg: TrainConfig, gen: torch.Generator, desc: str = "fine-tune"
 ) -> tuple[list[dict[str, float]], dict[str, float]]:
+    """Loss-augmented hinge over (pairs × pool) scores ``net(pc, bow, traj)``; AdaDelta on every parameter.
+
+    Validation every ``cfg.eval_every`` steps (0: every epoch); the best evaluation's weights are restored;
+    stops after ``cfg.patience`` evaluations without improvement (and at least ``cfg.min_epochs`` epochs).
+    """
     opt = _adadelta(list(net.parameters()), cfg)
     history: list[dict[str, float]] = []
     best: dict[str, float] | None = None
     best_state = copy.deepcopy(net.state_dict())
-    since = 0
-    bar = tqdm(range(1, cfg.max_epochs + 1), desc="fine-tune", disable=not cfg.progress, leave=False)
-    for epoch in bar:
-        net.train()
-        total, count = 0.0, 0
+    since, step, total, count = 0, 0, 0.0, 0
+    steps_per_epoch = -(-len(data.examples) // cfg.batch_size)
+    every = cfg.eval_every or steps_per_epoch
+    bar = tqdm(total=cfg.max_epochs * steps_per_epoch, desc=desc, disable=not cfg.progress, leave=False)
+    stop = False
+    for epoch in range(1, cfg.max_epochs + 1):
         for idx in _batches(len(data.examples), cfg.batch_size, gen):
+            net.train()
             pi, tj = data.examples[idx, 0], data.examples[idx, 1]
-            s = net.embed_pl(data.pc[pi], data.bow[pi]) @ net.embed_traj(data.traj).T  # (B, P)
+            s = net(data.pc[pi], data.bow[pi], data.traj)  # (B, P)
             loss, _ = margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += float(loss.detach()) * len(idx)
             count += len(idx)
-        row = {"epoch": float(epoch), "loss": total / max(count, 1), **validation_scores(net, data)}
-        history.append(row)
-        bar.set_postfix(
-            loss=f"{row['loss']:.3f}", val_acc=f"{row['val_accuracy']:.1f}", val_dtw=f"{row['val_dtw']:.2f}"
-        )
-        if _better(row, best):
-            best, since = row, 0
-            best_state = copy.deepcopy(net.state_dict())
-        else:
-            since += 1
-            if epoch >= cfg.min_epochs and since >= cfg.patience:
-                break
+            step += 1
+            bar.update(1)
+            if step % every:
+                continue
+            row = {"epoch": step / steps_per_epoch, "step": float(step), "loss": total / max(count, 1)}
+            row.update(validation_of(net, data))
+            total, count = 0.0, 0
+            history.append(row)
+            bar.set_postfix(
+                loss=f"{row['loss']:.3f}", val_acc=f"{row['val_accuracy']:.1f}", val_dtw=f"{row['val_dtw']:.2f}"
+            )
+            if _better(row, best):
+                best, since = row, 0
+                best_state = copy.deepcopy(net.state_dict())
+            else:
+                since += 1
+                if epoch > cfg.min_epochs and since >= cfg.patience:
+                    stop = True
+                    break
+        if stop:
+            break
+    bar.close()
     net.load_state_dict(best_state)
     net.eval()
     return history, best or {}
+
+
+def fine_tune(
+    net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator
+) -> tuple[list[dict[str, float]], dict[str, float]]:
+    return run_fine_tuning(net, data, cfg, gen, "fine-tune")
 
 
 def fit_dme(split: FoldSplit, config: RunConfig) -> TrainedModel:

@@ -19,7 +19,7 @@ from dme.model.method import make_method
 
 @pytest.fixture(scope="module")
 def trained(tiny_split: FoldSplit):  # type: ignore[no-untyped-def]
-    m = make_method("dme", max_epochs=2, sda_epochs=1, embed_pretrain_epochs=1, progress=False)
+    m = make_method("dme", eval_every=0, max_epochs=2, sda_epochs=1, embed_pretrain_epochs=1, progress=False)
     m.fit(tiny_split)
     return m
 

@@ -9,7 +9,14 @@ from dme.evaluation.protocol import FoldSplit
 from dme.model.method import make_method
 from dme.model.sung2015 import Sung2015Network, score_all, time_score_all
 
-FAST = {"max_epochs": 25, "sda_epochs": 3, "embed_pretrain_epochs": 3, "batch_size": 16, "progress": False}
+FAST = {
+    "eval_every": 0,
+    "max_epochs": 25,
+    "sda_epochs": 3,
+    "embed_pretrain_epochs": 3,
+    "batch_size": 16,
+    "progress": False,
+}
 
 
 def _motion_accuracy(split: FoldSplit, method, pair_ids) -> float:  # type: ignore[no-untyped-def]
