@@ -6,7 +6,7 @@ Layout (every file listed with its size and sha256 in ``manifest.json``, written
     library.npz/json   the trajectory library (index_builder.library)
     index.faiss        the FAISS index (faiss.write_index)
     model/             a copy of the DME checkpoint directory
-    segments/          the training-segment database for segment ranking (when dme.segmentation is available)
+    segments.npz       the training-segment database for segment ranking (dme.segmentation.ranking)
 
 Publishing (:func:`publish`) writes into a temporary directory beside the target, fsyncs every file and
 directory, then renames it into place; an existing artifact at the target is moved aside first and removed
@@ -37,7 +37,7 @@ ARTIFACT_FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 INDEX_FILE = "index.faiss"
 MODEL_DIR = "model"
-SEGMENTS_DIR = "segments"
+SEGMENTS_FILE = "segments.npz"
 
 
 class ArtifactError(RuntimeError):
@@ -201,7 +201,7 @@ def load_artifact(root: Path | str, model_loader: ModelLoader | None = None) -> 
         index = faiss.read_index(str(root / INDEX_FILE))
         set_search_params(index, IndexConfig(**manifest["config"]["index"]))
         model = (model_loader or default_model_loader)(root / MODEL_DIR)
-        segments = load_segment_database(root / SEGMENTS_DIR) if (root / SEGMENTS_DIR).exists() else None
+        segments = load_segment_database(root / SEGMENTS_FILE) if (root / SEGMENTS_FILE).exists() else None
     except ArtifactError:
         raise
     except Exception as exc:  # a file that passed its checksum but does not load: refuse, naming the cause

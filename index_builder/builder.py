@@ -28,7 +28,7 @@ from dme.data.dataset import Dataset, load_dataset
 from index_builder.artifact import (
     INDEX_FILE,
     MODEL_DIR,
-    SEGMENTS_DIR,
+    SEGMENTS_FILE,
     ArtifactError,
     ModelLoader,
     default_model_loader,
@@ -106,14 +106,34 @@ def pair_queries(model: Any, ds: Dataset, limit: int = 2000) -> np.ndarray:
 
 
 def build_segment_database(ds: Dataset, tmp: Path) -> bool:
-    """Write the training-segment database under ``tmp/segments`` if dme.segmentation offers one."""
-    try:
-        from dme.segmentation.ranking import SegmentDatabase
-    except ImportError:
-        print("build-index: dme.segmentation.ranking not available; no segment database", file=sys.stderr)
-        return False
-    db = SegmentDatabase.from_dataset(ds)
-    db.save(tmp / SEGMENTS_DIR)
+    """Write the training-segment database (every object of the dataset) to ``tmp/segments.npz``.
+
+    Uses :func:`dme.segmentation.ranking.build_segment_database` (labelled parts plus the candidates of the
+    training scenes, fitted feature weights); without it, or for a dataset without scenes, a database of the
+    labelled parts and their instructions only (every segment manipulable, feature weights zero)."""
+    from dme.segmentation import ranking
+
+    builder = getattr(ranking, "build_segment_database", None)
+    if builder is not None and ds.scenes:
+        db = builder(ds, set(ds.folds))
+    else:
+        index: dict[tuple[str, str], int] = {}
+        points, instructions = [], []
+        for pair in ds.pairs:
+            if pair.part is None:
+                continue
+            key = (pair.object_id, pair.part_name or pair.part.name)
+            if key not in index:
+                index[key] = len(points)
+                points.append(pair.part.points)
+            instructions.append((index[key], pair.instruction.tokens))
+        if not points:
+            print("build-index: dataset has no part point clouds; no segment database", file=sys.stderr)
+            return False
+        names = [f"{o}/{p}" for o, p in index]
+        db = ranking.SegmentDatabase.from_segments(points, [True] * len(points), instructions, names=names)
+    print(f"build-index: segment database with {len(db)} segments", file=sys.stderr)
+    db.save(tmp / SEGMENTS_FILE)
     return True
 
 

@@ -95,3 +95,17 @@ def tiny_dataset(n_pairs: int = 8, demos_per_pair: int = 3, seed: int = 0) -> Da
             demos.append(Demonstration(f"d{p}_{d}", p, random_trajectory(rng, int(rng.integers(3, 9)))))
         demos.append(Demonstration(f"expert{p}", p, random_trajectory(rng, 5), expert=True))
     return Dataset("tiny", folds, pairs, demos)
+
+
+def build_tiny_artifact(out: Path | str, seed: int = 0, model_seed: int = 3, segments: bool = True) -> dict:
+    """Build a published artifact of :func:`tiny_dataset` with a :class:`LinearModel` (milliseconds)."""
+    from index_builder.builder import BuildConfig, build_artifact
+
+    out = Path(out)
+    ckpt = LinearModel(model_seed).save(out.parent / f".{out.name}-ckpt")
+    return build_artifact(
+        BuildConfig(str(ckpt), segments=segments), out, load_linear_model, dataset=tiny_dataset(seed=seed)
+    )
+
+
+LINEAR_LOADER = "index_builder.testing:load_linear_model"

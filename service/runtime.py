@@ -46,6 +46,9 @@ class Runtime:
     metrics: Metrics = field(default_factory=Metrics)
 
     def __post_init__(self) -> None:
+        from service import segmenter
+
+        segmenter.configure(self.settings.segmentation_workers)
         if self.model_loader is None and self.settings.model_loader:
             self.model_loader = resolve_loader(self.settings.model_loader)
         self.holder = ArtifactHolder(self.model_loader)

@@ -163,9 +163,11 @@ class _Base:
 class DMEClient(_Base):
     """Blocking client. Use as a context manager or call :meth:`close`."""
 
-    def __init__(self, base_url: str = "http://localhost:8000", **kw: Any) -> None:
+    def __init__(
+        self, base_url: str = "http://localhost:8000", transport: httpx.BaseTransport | None = None, **kw: Any
+    ):
         super().__init__(base_url, **kw)
-        self._http = httpx.Client(base_url=self.base_url, timeout=self.timeout)
+        self._http = httpx.Client(base_url=self.base_url, timeout=self.timeout, transport=transport)
 
     def __enter__(self) -> DMEClient:
         return self
@@ -250,11 +252,16 @@ class DMEClient(_Base):
 class AsyncDMEClient(_Base):
     """asyncio client with the same methods as :class:`DMEClient` (awaitable)."""
 
-    def __init__(self, base_url: str = "http://localhost:8000", **kw: Any) -> None:
+    def __init__(
+        self, base_url: str = "http://localhost:8000", transport: httpx.AsyncBaseTransport | None = None, **kw: Any
+    ) -> None:
         limits = kw.pop("limits", None)
         super().__init__(base_url, **kw)
         self._http = httpx.AsyncClient(
-            base_url=self.base_url, timeout=self.timeout, limits=limits or httpx.Limits(max_connections=100)
+            base_url=self.base_url,
+            timeout=self.timeout,
+            limits=limits or httpx.Limits(max_connections=100),
+            transport=transport,
         )
 
     async def __aenter__(self) -> AsyncDMEClient:
