@@ -30,7 +30,7 @@ from dme.dtw_mt import (
 )
 from dme.trajectory import interpolate
 
-PACK = Path("/work/shared/data/robobarista-derived")
+PACK = Path(os.environ.get("DME_PACK_DIR", "/work/shared/data/robobarista-derived"))  # overridable for CI
 
 # Rows whose CSV path length differs by one from ours although D(n,m) agrees to < 1e-9 relative: ties in the
 # backtracking that are exact in real arithmetic but decided by float rounding, differently in the pack's

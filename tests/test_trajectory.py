@@ -33,7 +33,7 @@ from dme.trajectory import (
     transform_inverse,
 )
 
-PACK = Path("/work/shared/data/robobarista-derived")
+PACK = Path(os.environ.get("DME_PACK_DIR", "/work/shared/data/robobarista-derived"))  # overridable for CI
 
 
 def _require_pack() -> Path:
