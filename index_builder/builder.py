@@ -37,7 +37,7 @@ from index_builder.artifact import (
     write_manifest,
 )
 from index_builder.faiss_index import IndexConfig, build_index, recall_at_1
-from index_builder.inputs import part_inputs
+from index_builder.inputs import part_inputs, trajectory_embeddings
 from index_builder.library import Library, LibraryEntry
 
 PACKAGES = ("dme", "numpy", "faiss-cpu", "torch", "open3d", "safetensors")
@@ -162,7 +162,7 @@ def build_artifact(
     from dme.trajectory import encode
 
     vectors = np.stack([encode(t) for t in tqdm(trajs, desc="encode", unit="traj", file=sys.stderr)])
-    embeddings = embed_in_batches(model.embed_trajectories, vectors, config.batch_size, "embed")
+    embeddings = embed_in_batches(lambda v: trajectory_embeddings(model, v), vectors, config.batch_size, "embed")
     library = Library.from_trajectories(trajs, vectors, embeddings, entries)
     print(f"build-index: indexing {len(library)} trajectories ({config.index.kind})", file=sys.stderr)
     index = build_index(embeddings, library.ids, config.index)

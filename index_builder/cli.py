@@ -85,3 +85,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def build_index_main(argv: Sequence[str] | None = None) -> int:
     parser = configure(argparse.ArgumentParser(prog="dme build-index", description=__doc__))
     return run(parser.parse_args(argv))
+
+
+main = build_index_main  # the name dme/cli.py delegates to

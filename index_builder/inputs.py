@@ -22,5 +22,12 @@ def part_inputs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(pc (D_p,), bow (|V|,)) float32 for one part (points in its part frame; scene points and sensor origin,
     when given, also in the part frame)."""
-    pc, bow = model.pair_inputs(part_points, list(tokens), scene_points=scene_points, sensor_origin=sensor_origin)
+    pc, bow = model.pair_inputs(
+        points=part_points, tokens=list(tokens), scene_points=scene_points, sensor_origin=sensor_origin
+    )
     return np.asarray(pc, np.float32).reshape(-1), np.asarray(bow, np.float32).reshape(-1)
+
+
+def trajectory_embeddings(model: Any, vectors: np.ndarray) -> np.ndarray:
+    """Φ_T of raw (B,150) encodings: the checkpoint's own input normalisation, then the trajectory branch."""
+    return np.asarray(model.embed_trajectories(model.trajectory_inputs(vectors)), np.float32)

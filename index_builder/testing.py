@@ -36,11 +36,17 @@ class LinearModel:
 
     def pair_inputs(
         self,
-        points: np.ndarray,
-        tokens: Sequence[str],
+        points_and_tokens: tuple[np.ndarray, Sequence[str]] | None = None,
+        *,
+        points: np.ndarray | None = None,
+        tokens: Sequence[str] | None = None,
         scene_points: np.ndarray | None = None,
         sensor_origin: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """(1, 512) occupancy histogram, (1, 64) hashed bag of words (the same call shapes as LoadedModel)."""
+        if points_and_tokens is not None:
+            points, tokens = points_and_tokens
+        assert points is not None and tokens is not None
         pts = np.asarray(points, np.float64)
         idx = np.floor((pts + HALF) / (2 * HALF / GRID)).astype(np.int64)
         ok = np.all((idx >= 0) & (idx < GRID), axis=1)
@@ -50,7 +56,10 @@ class LinearModel:
         bow = np.zeros(VOCAB, np.float32)
         for t in tokens:
             bow[sum(t.encode()) % VOCAB] += 1.0
-        return pc, bow
+        return pc[None], bow[None]
+
+    def trajectory_inputs(self, vectors: np.ndarray) -> np.ndarray:
+        return np.asarray(vectors, np.float32).reshape(-1, 150)
 
     def embed_pairs(self, pc: np.ndarray, bow: np.ndarray) -> np.ndarray:
         return (np.asarray(pc, np.float32) @ self.W_p + np.asarray(bow, np.float32) @ self.W_l).astype(np.float32)

@@ -53,3 +53,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def serve_main(argv: Sequence[str] | None = None) -> int:
     parser = configure(argparse.ArgumentParser(prog="dme serve", description=__doc__))
     return run(parser.parse_args(argv))
+
+
+main = serve_main  # the name dme/cli.py delegates to

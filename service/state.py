@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from index_builder.artifact import Artifact, ModelLoader, load_artifact
+from index_builder.inputs import trajectory_embeddings
 
 
 def warm_up(artifact: Artifact) -> None:
@@ -24,7 +25,7 @@ def warm_up(artifact: Artifact) -> None:
     q = np.zeros((1, dim), np.float32)
     q[0, 0] = 1.0
     artifact.search(q, 1)
-    artifact.model.embed_trajectories(artifact.library.vectors[:1])
+    trajectory_embeddings(artifact.model, artifact.library.vectors[:1])
 
 
 class ArtifactHolder:

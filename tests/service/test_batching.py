@@ -14,6 +14,7 @@ from dme_client import AsyncDMEClient
 
 from dme.language import tokenize
 from index_builder.artifact import load_artifact
+from index_builder.inputs import part_inputs
 from index_builder.testing import INSTRUCTIONS, load_linear_model
 from service.batching import MicroBatcher, embed_and_search
 
@@ -22,7 +23,7 @@ def test_batched_equals_unbatched_in_process(artifacts: dict[str, Path]) -> None
     art = load_artifact(artifacts["a"], load_linear_model)
     rng = np.random.default_rng(0)
     inputs = [
-        art.model.pair_inputs(rng.normal(scale=0.03, size=(100, 3)), tokenize(INSTRUCTIONS[i % 4])) for i in range(50)
+        part_inputs(art.model, rng.normal(scale=0.03, size=(100, 3)), tokenize(INSTRUCTIONS[i % 4])) for i in range(50)
     ]
     ks = [1 + i % 5 for i in range(50)]
     sizes: list[int] = []
@@ -45,7 +46,7 @@ def test_batched_equals_unbatched_in_process(artifacts: dict[str, Path]) -> None
 
 def test_batcher_respects_max_delay(artifacts: dict[str, Path]) -> None:
     art = load_artifact(artifacts["a"], load_linear_model)
-    pc, bow = art.model.pair_inputs(np.random.default_rng(1).normal(scale=0.03, size=(50, 3)), ["pull"])
+    pc, bow = part_inputs(art.model, np.random.default_rng(1).normal(scale=0.03, size=(50, 3)), ["pull"])
 
     async def run() -> float:
         b = MicroBatcher(ThreadPoolExecutor(1), max_batch=64, max_delay_s=0.02)

@@ -16,6 +16,7 @@ from dme.data.types import Trajectory
 from dme.segmentation.io import pcd_bytes, ply_bytes
 from dme.trajectory import transform
 from index_builder.artifact import load_artifact
+from index_builder.inputs import part_inputs
 from index_builder.testing import load_linear_model, tiny_dataset
 
 
@@ -28,7 +29,7 @@ def reference_top(artifacts: dict[str, Path], pts: np.ndarray, text: str, k: int
     from dme.language import tokenize
 
     art = load_artifact(artifacts["a"], load_linear_model)
-    pc, bow = art.model.pair_inputs(pts, tokenize(text))
+    pc, bow = part_inputs(art.model, pts, tokenize(text))
     q = art.model.embed_pairs(pc[None], bow[None])[0]
     s = art.library.embeddings @ q
     order = np.argsort(-s, kind="stable")[:k]
