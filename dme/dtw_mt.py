@@ -19,7 +19,7 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -256,25 +256,51 @@ def _dtw_pairs(
     return values, lengths
 
 
+def _upper_triangle_blocks(n: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Pairs (i, j), i < j, in row order, in blocks of about _BLOCK_PAIRS (never all at once in memory)."""
+    i = 0
+    while i < n - 1:
+        rows, count = [], 0
+        while i < n - 1 and count < _BLOCK_PAIRS:
+            rows.append(i)
+            count += n - 1 - i
+            i += 1
+        ia = np.concatenate([np.full(n - 1 - r, r, np.int64) for r in rows])
+        ib = np.concatenate([np.arange(r + 1, n, dtype=np.int64) for r in rows])
+        yield ia, ib
+
+
+def _grid_blocks(n_a: int, n_b: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    total = n_a * n_b
+    for s in range(0, total, _BLOCK_PAIRS):
+        ia, ib = np.divmod(np.arange(s, min(total, s + _BLOCK_PAIRS), dtype=np.int64), n_b)
+        yield ia, ib
+
+
 def _run_pairs(
-    A: _Batch, B: _Batch, ia: np.ndarray, ib: np.ndarray, progress: bool, desc: str
-) -> tuple[np.ndarray, np.ndarray]:
-    values = np.empty(len(ia), np.float64)
-    lengths = np.empty(len(ia), np.int64)
+    A: _Batch,
+    B: _Batch,
+    blocks: Iterator[tuple[np.ndarray, np.ndarray]],
+    total: int,
+    out: np.ndarray,
+    symmetric: bool,
+    progress: bool,
+    desc: str,
+) -> None:
+    """Fill ``out[ia, ib]`` (and ``out[ib, ia]`` when symmetric) block by block, with a progress bar."""
     n_threads = numba.get_num_threads()
-    with tqdm(total=len(ia), desc=desc, unit="pair", disable=not progress, file=sys.stderr, mininterval=1.0) as bar:
-        for s in range(0, len(ia), _BLOCK_PAIRS):
-            e = min(len(ia), s + _BLOCK_PAIRS)
-            v, n = _dtw_pairs(
-                ia[s:e], ib[s:e],
+    with tqdm(total=total, desc=desc, unit="pair", disable=not progress, file=sys.stderr, mininterval=1.0) as bar:
+        for ia, ib in blocks:
+            values, _ = _dtw_pairs(
+                ia, ib,
                 A.gripper, A.pos, A.quat, A.qnorm, A.weight, A.lengths,
                 B.gripper, B.pos, B.quat, B.qnorm, B.weight, B.lengths,
-                ALPHA_T, ALPHA_R, BETA, max(1, min(e - s, 8 * n_threads)),
+                ALPHA_T, ALPHA_R, BETA, max(1, min(len(ia), 8 * n_threads)),
             )  # fmt: skip
-            values[s:e] = v
-            lengths[s:e] = n
-            bar.update(e - s)
-    return values, lengths
+            out[ia, ib] = values
+            if symmetric:
+                out[ib, ia] = values
+            bar.update(len(ia))
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -364,10 +390,8 @@ def dtw_mt_matrix(
     out = np.zeros((n, n), np.float64)
     if n > 1:
         batch = _batch(trajs, interpolated)
-        ia, ib = np.triu_indices(n, k=1)
-        values, _ = _run_pairs(batch, batch, ia.astype(np.int64), ib.astype(np.int64), progress, "DTW-MT matrix")
-        out[ia, ib] = values
-        out[ib, ia] = values
+        total = n * (n - 1) // 2
+        _run_pairs(batch, batch, _upper_triangle_blocks(n), total, out, True, progress, "DTW-MT matrix")
     if path is not None:
         _save_atomic(path, out)
     return out
@@ -389,9 +413,9 @@ def dtw_mt_cross(
         return hit
     out = np.zeros(shape, np.float64)
     if shape[0] and shape[1]:
-        ia, ib = np.divmod(np.arange(shape[0] * shape[1], dtype=np.int64), shape[1])
-        values, _ = _run_pairs(_batch(A, interpolated), _batch(B, interpolated), ia, ib, progress, "DTW-MT cross")
-        out[:] = values.reshape(shape)
+        blocks = _grid_blocks(*shape)
+        A_, B_ = _batch(A, interpolated), _batch(B, interpolated)
+        _run_pairs(A_, B_, blocks, shape[0] * shape[1], out, False, progress, "DTW-MT cross")
     if path is not None:
         _save_atomic(path, out)
     return out

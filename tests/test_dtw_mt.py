@@ -222,3 +222,17 @@ def test_dtw_mt_reference_scalar() -> None:
     rng = np.random.default_rng(8)
     a, b = random_trajectory(rng, 3), random_trajectory(rng, 4)
     assert dtw_mt_reference(a, b) == pytest.approx(dtw_mt(a, b), rel=1e-12)
+
+
+def test_matrix_in_many_small_blocks(monkeypatch: pytest.MonkeyPatch) -> None:
+    import dme.dtw_mt as module
+
+    rng = np.random.default_rng(9)
+    trajs = [random_trajectory(rng, int(rng.integers(1, 6))) for _ in range(11)]
+    whole = dtw_mt_matrix(trajs, use_cache=False, progress=False)
+    cross = dtw_mt_cross(trajs[:4], trajs, use_cache=False, progress=False)
+    monkeypatch.setattr(module, "_BLOCK_PAIRS", 7)
+    np.testing.assert_array_equal(dtw_mt_matrix(trajs, use_cache=False, progress=False), whole)
+    np.testing.assert_array_equal(dtw_mt_cross(trajs[:4], trajs, use_cache=False, progress=False), cross)
+    # a vs b equals the matrix entry (i < j) or its mirror; self-distance is 0 up to arccos rounding (~1e-8)
+    np.testing.assert_allclose(cross, whole[:4], rtol=1e-12, atol=1e-6)
