@@ -98,17 +98,25 @@ def raycast(origin: np.ndarray, dirs: np.ndarray, prims: list[Primitive]) -> tup
     best_normal = np.zeros((n, 3))
     for p in prims:
         R, c = p.pose[:3, :3], p.pose[:3, 3]
+        # bounding-sphere pre-test: only rays passing within the sphere are intersected exactly
+        radius = float(np.linalg.norm(p.size)) if p.kind == BOX else float(np.hypot(p.size[0], p.size[1]))
+        v = c - origin
+        proj = dirs @ v
+        cand = np.nonzero((float(v @ v) - proj * proj <= radius * radius) & (proj > -radius))[0]
+        if cand.size == 0:
+            continue
         o = R.T @ (origin - c)
-        d = dirs @ R  # = (R.T @ dirs.T).T
+        d = dirs[cand] @ R  # = (R.T @ dirs.T).T
         if p.kind == BOX:
             t, nl = _ray_box(o, d, np.array(p.size))
         else:
             t, nl = _ray_cylinder(o, d, p.size[0], p.size[1])
-        closer = t < best_t
+        closer = t < best_t[cand]
         if np.any(closer):
-            best_t[closer] = t[closer]
-            best_label[closer] = p.label
-            best_normal[closer] = nl[closer] @ R.T
+            idx = cand[closer]
+            best_t[idx] = t[closer]
+            best_label[idx] = p.label
+            best_normal[idx] = nl[closer] @ R.T
     return best_t, best_label, best_normal
 
 

@@ -154,16 +154,13 @@ def _arc(
     return p, R
 
 
-_FREE_ROLL = ("button", "nozzle", "bar", "switch", "slider", "dial")
-
-
 def nominal_params(part: PartModel, motion: str, rng: np.random.Generator) -> dict[str, float]:
     mount_tilt = {"front": 12.0, "top": 25.0, "left": 15.0, "right": 15.0, "under": 0.0}[part.mount]
     return {
-        "tilt_az": np.radians(rng.uniform(-90, 90)),
+        "tilt_az": np.radians(rng.normal(0, 15)),
         "D": rng.uniform(0.10, 0.18),
         "tilt": np.radians(mount_tilt + rng.uniform(-5, 20)),
-        "roll": np.radians(rng.uniform(-90, 90) if part.category in _FREE_ROLL else rng.normal(0, 10)),
+        "roll": np.radians(rng.normal(0, 10)),
         "theta": np.radians(rng.uniform(70, 120)),
         "psi": np.radians(rng.uniform(30, 50)),
         "depth": rng.uniform(0.006, 0.015),
@@ -217,9 +214,11 @@ def _dial(part: PartModel, P: dict[str, float], sign: float) -> list[Key]:
 
 
 def _press(part: PartModel, P: dict[str, float], top_z: float, depth: float, hold: bool = False) -> list[Key]:
+    """Press with closed fingers; buttons and bars are pressed with the fingers stacked vertically (y)."""
     p = np.array([0, 0, top_z])
     a = _approach(part, P)
-    R = _roll(tool(a, np.array([1.0, 0, 0])), P["roll"])
+    closing = np.array([0.0, 1, 0]) if part.category in ("button", "bar") else np.array([1.0, 0, 0])
+    R = _roll(tool(a, closing), P["roll"])
     keys: list[Key] = [
         (CLOSED, p - a * P["D"], R),
         (CLOSED, p - a * 0.03, R),
@@ -422,8 +421,8 @@ def expert_trajectory(part: PartModel, motion: str, P: dict[str, float]) -> Traj
 
 
 def _noisy(keys: list[Key], rng: np.random.Generator, scale: float) -> list[Key]:
-    off = rng.normal(0, 0.012 * scale, 3)
-    rot_off = Rotation.from_rotvec(rng.normal(0, np.radians(6.0 * scale), 3)).as_matrix()
+    off = rng.normal(0, 0.013 * scale, 3)
+    rot_off = Rotation.from_rotvec(rng.normal(0, np.radians(7.0 * scale), 3)).as_matrix()
     out: list[Key] = []
     n = len(keys)
     for i, (g, p, R) in enumerate(keys):
@@ -431,7 +430,7 @@ def _noisy(keys: list[Key], rng: np.random.Generator, scale: float) -> list[Key]
         if interior and rng.random() < 0.12 and n > 5:
             continue  # skipped waypoint
         far = min(np.linalg.norm(p) / 0.1, 2.0)
-        p2 = p + off + rng.normal(0, 0.006 * scale * (0.5 + far), 3)
+        p2 = p + off + rng.normal(0, 0.007 * scale * (0.5 + far), 3)
         R2 = Rotation.from_rotvec(rng.normal(0, np.radians(4.0 * scale), 3)).as_matrix() @ rot_off @ R
         out.append((g, p2, R2))
         if i < n - 1 and rng.random() < 0.12:  # an extra waypoint on the way to the next one
