@@ -24,6 +24,7 @@ from dme.grids import compact_grids, to_part_frame
 from dme.language import Vocabulary
 
 _TRAJ_CACHE: dict[str, np.ndarray] = {}
+_PC_CACHE: dict[tuple[str, int, str, bool], np.ndarray] = {}  # (content hash, pair id, mode, use_scene)
 
 
 @dataclass(frozen=True)
@@ -108,10 +109,18 @@ def raw_pc_feature(ds: Dataset | None, pair: Pair, mode: str, use_scene: bool = 
 
 
 def raw_pc_features(ds: Dataset, pair_ids: Sequence[int], mode: str, use_scene: bool = True) -> np.ndarray:
+    """(len(pair_ids), D_p) un-normalised point-cloud inputs (cached per dataset content, pair and mode)."""
     dim = 1000 if mode == "coarse" else 2000
     if not pair_ids:
         return np.zeros((0, dim), np.float32)
-    return np.stack([raw_pc_feature(ds, ds.pair_by_id[p], mode, use_scene) for p in pair_ids]).astype(np.float32)
+    h = ds.content_hash
+    rows = []
+    for p in pair_ids:
+        key = (h, int(p), mode, use_scene)
+        if key not in _PC_CACHE:
+            _PC_CACHE[key] = raw_pc_feature(ds, ds.pair_by_id[p], mode, use_scene)
+        rows.append(_PC_CACHE[key])
+    return np.stack(rows).astype(np.float32)
 
 
 def bag_of_words(vocab: Vocabulary, token_lists: Sequence[Sequence[str]]) -> np.ndarray:

@@ -3,6 +3,7 @@
     dme train --dataset robobarista-derived --fold 1 --out runs/dme-fold1
     dme train --dataset synthetic --fold all --out artifacts/dme           # the deployable model
     dme train --config artifacts/dme/config.json --out artifacts/dme-again  # reproduce a checkpoint
+    python -m dme.model.train --dataset robobarista-derived --fold 1 --method dme-lmnn --set train.t_s=5 --out ...
 
 Fine-tuning: for each example (p_i, l_i, τ_i ∈ T_{i,S}) the most violating τ' ∈ T_{i,D} is searched over the whole
 pool at once (``scores + α·Δ`` masked to T_{i,D}), the hinge uses the unscaled Δ, AdaDelta updates every layer,
@@ -212,4 +213,14 @@ def train_cli(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["TrainConfig", "TrainedModel", "add_train_arguments", "fit_dme", "train_cli"]
+def main(argv: list[str] | None = None) -> int:
+    """``dme train`` entry point (the CLI delegates its remaining argv here)."""
+    parser = argparse.ArgumentParser(
+        prog="dme train", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    add_train_arguments(parser)
+    return train_cli(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
