@@ -1,6 +1,6 @@
 """Benchmark of the all-pairs DTW-MT matrix over the data pack's 1,222 demos vs the slow pure-Python reference.
 
-Run: ``python benchmarks/bench_dtw_mt.py [--runs 3] [--ref-pairs 100] [--pack /work/shared/data/robobarista-derived]``
+Run: ``python benchmarks/bench_dtw_mt.py [--runs 3] [--ref-pairs 100] [--pack ../shared/data/robobarista-derived]``
 
 Prints the numba first-call time (JIT compile, or load from numba's on-disk cache: both are reported), the
 median wall time of ``dtw_mt_matrix`` (cache disabled, interpolation included), pairs/s, and the reference's
@@ -30,7 +30,9 @@ from dme.trajectory import interpolate
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--pack", type=Path, default=Path("/work/shared/data/robobarista-derived"))
+    ap.add_argument(
+        "--pack", type=Path, default=Path(__file__).resolve().parents[2] / "shared" / "data" / "robobarista-derived"
+    )
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--ref-pairs", type=int, default=100)
     args = ap.parse_args()

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dme.data.robobarista_derived import default_pack_path
 from dme.data.types import Trajectory
 from dme.dtw_mt import (
     ALPHA_R,
@@ -30,7 +31,7 @@ from dme.dtw_mt import (
 )
 from dme.trajectory import interpolate
 
-PACK = Path(os.environ.get("DME_PACK_DIR", "/work/shared/data/robobarista-derived"))  # overridable for CI
+PACK = Path(os.environ.get("DME_PACK_DIR") or default_pack_path() or "../shared/data/robobarista-derived")
 
 # Rows whose CSV path length differs by one from ours although D(n,m) agrees to < 1e-9 relative: ties in the
 # backtracking that are exact in real arithmetic but decided by float rounding, differently in the pack's

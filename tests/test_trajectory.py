@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from dme.data.robobarista_derived import default_pack_path
 from dme.data.types import Trajectory
 from dme.trajectory import (
     decode,
@@ -33,7 +34,7 @@ from dme.trajectory import (
     transform_inverse,
 )
 
-PACK = Path(os.environ.get("DME_PACK_DIR", "/work/shared/data/robobarista-derived"))  # overridable for CI
+PACK = Path(os.environ.get("DME_PACK_DIR") or default_pack_path() or "../shared/data/robobarista-derived")
 
 
 def _require_pack() -> Path:

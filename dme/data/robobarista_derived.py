@@ -2,7 +2,7 @@
 
     from dme.data import load_dataset
     ds = load_dataset("robobarista-derived")                    # default location, see below
-    ds = load_robobarista_derived("/work/shared/data/robobarista-derived", reliable_only=True)
+    ds = load_robobarista_derived("../shared/data/robobarista-derived", reliable_only=True)
 
 Location: the ``path`` argument, else env ``DME_ROBOBARISTA_DERIVED``, else ``<repo root>/../shared/data/
 robobarista-derived`` (found relative to this file). The pack is read in place, never copied.
