@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
+from scipy import sparse
 from scipy.spatial import cKDTree
 
 from dme.segmentation.frames import part_frame
@@ -45,6 +46,7 @@ from dme.segmentation.io import DEFAULT_MAX_POINTS, validate_point_cloud
 
 o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
+_COS_20 = float(np.cos(np.radians(20.0)))
 _Item = tuple[int, np.ndarray, np.ndarray, np.ndarray | None]  # (scale, kept-cloud indices, body normal, surface)
 
 
@@ -262,11 +264,11 @@ def generate_candidates(
     tree = cKDTree(kpts)
     completed: list[_Item] = []
     for si, (s, don) in enumerate(zip(cfg.scales, dons, strict=True)):
-        nl = normals[s.radius_large]
+        ns, nl = normals[s.radius_small], normals[s.radius_large]
         with _timed(t, "clustering"):
             clusters = _euclidean_clusters(kpts, np.nonzero(don > s.don_threshold)[0], s.cluster_eps, cfg)
         with _timed(t, "completion"):
-            first = [_grow(kpts, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in clusters]
+            first = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in clusters]
             first = [it for it in first if it is not None]
         if cfg.merge_pass and first:
             # a part whose DoN response is broken into pieces (the flat top of a long handle bar) is whole again
@@ -275,7 +277,7 @@ def generate_candidates(
                 union = np.unique(np.concatenate([it[1] for it in first]))
                 merged = _euclidean_clusters(kpts, union, s.cluster_eps, cfg)
             with _timed(t, "completion"):
-                second = [_grow(kpts, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in merged]
+                second = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in merged]
                 completed += [it for it in second if it is not None]
         completed += first
     with _timed(t, "completion"):
@@ -309,6 +311,7 @@ def _euclidean_clusters(kpts: np.ndarray, sel: np.ndarray, eps: float, cfg: Segm
 
 def _grow(
     kpts: np.ndarray,
+    normals_small: np.ndarray,
     normals_large: np.ndarray,
     don: np.ndarray,
     threshold: float,
@@ -319,7 +322,7 @@ def _grow(
     scale: int,
 ) -> _Item | None:
     """Complete a cluster and apply the hand-size bounds; None when it fails them."""
-    grown, body_n, surface = _complete(kpts, normals_large, don, threshold, tree, members, origin, cfg)
+    grown, body_n, surface = _complete(kpts, normals_small, normals_large, don, threshold, tree, members, origin, cfg)
     if not cfg.min_cluster_points <= grown.size <= cfg.max_cluster_points:
         return None
     ext = principal_extent(kpts[grown])
@@ -330,6 +333,7 @@ def _grow(
 
 def _complete(
     kpts: np.ndarray,
+    normals_small: np.ndarray,
     normals_large: np.ndarray,
     don: np.ndarray,
     threshold: float,
@@ -349,42 +353,62 @@ def _complete(
     is_member = np.zeros(len(kpts), bool)
     is_member[members] = True
     ring = near[~is_member[near] & (don[near] <= threshold)]
-    n = normals_large[ring].mean(axis=0) if ring.size >= 5 else normals_large[members].mean(axis=0)
-    if float(np.linalg.norm(n)) < 1e-9:
-        n = origin - c
-    n = n / np.linalg.norm(n)
-    if float(np.dot(n, origin - c)) < 0:
-        n = -n
     if ring.size < 5:
-        return np.sort(members), n, None
+        n = normals_large[members].mean(axis=0)
+        if float(np.linalg.norm(n)) < 1e-9:
+            n = origin - c
+        n = n / np.linalg.norm(n)
+        return np.sort(members), (n if np.dot(n, origin - c) >= 0 else -n), None
+    n, ring = _body_surface(normals_small, near[~is_member[near]], origin - c)
     base = float(np.median((kpts[ring] - c) @ n))
-    surface = c + base * n
     if not cfg.fill:
-        return np.sort(members), n, surface
-    # footprint: in-plane distance to the nearest member ≤ 1.5 voxels, approximated by the member's in-plane radius
+        return np.sort(members), n, c + base * n
+    # footprint: within the members' in-plane radius (+1 voxel) around the centroid
     rel = kpts[near] - c
     height = rel @ n - base
     inplane = rel - np.outer(rel @ n, n)
     member_inplane = (cpts - c) - np.outer((cpts - c) @ n, n)
     r_in = float(np.linalg.norm(member_inplane, axis=1).max()) + cfg.voxel_size
     add = near[(height > cfg.fill_height) & (np.linalg.norm(inplane, axis=1) <= r_in)]
-    return np.union1d(members, add), n, surface
+    grown = np.union1d(members, add)
+    # the body surface once more, from the ring around the completed part (the part's own flat faces are now in)
+    is_member[grown] = True
+    ring2 = near[~is_member[near] & (don[near] <= threshold)]
+    if ring2.size >= 5:
+        n, ring2 = _body_surface(normals_small, near[~is_member[near]], origin - c)
+        base = float(np.median((kpts[ring2] - c) @ n))
+    return grown, n, c + base * n
+
+
+def _body_surface(normals: np.ndarray, ring: np.ndarray, to_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The dominant normal among ``normals[ring]`` (the one with most normals within 20°; a mean would be pulled
+    by the part's own faces or a neighbouring face) and the ring points that share it."""
+    nr = normals[ring]
+    seeds = nr[:: max(1, len(nr) // 48)]
+    votes = (nr @ seeds.T > _COS_20).sum(axis=0)
+    inl = nr @ seeds[int(np.argmax(votes))] > _COS_20
+    n = nr[inl].mean(axis=0)
+    n = n / max(float(np.linalg.norm(n)), 1e-12)
+    if float(np.dot(n, to_sensor)) < 0:
+        n = -n
+    return n, ring[inl]
 
 
 def _deduplicate(items: list[_Item], iou_threshold: float) -> list[_Item]:
-    """Drop candidates whose IoU with an earlier one is ≥ ``iou_threshold`` (index arrays are sorted)."""
-    out: list[_Item] = []
-    for item in items:
-        idx = item[1]
-        dup = False
-        for other in out:
-            inter = np.intersect1d(idx, other[1], assume_unique=True).size
-            if inter and inter / (idx.size + other[1].size - inter) >= iou_threshold:
-                dup = True
-                break
-        if not dup:
-            out.append(item)
-    return out
+    """Drop candidates whose IoU with an earlier (kept) one is ≥ ``iou_threshold``."""
+    if len(items) < 2:
+        return items
+    rows = np.concatenate([np.full(it[1].size, k) for k, it in enumerate(items)])
+    cols = np.concatenate([it[1] for it in items])
+    A = sparse.csr_matrix((np.ones(rows.size, np.float32), (rows, cols)), shape=(len(items), int(cols.max()) + 1))
+    inter = (A @ A.T).toarray()
+    size = np.diag(inter)
+    iou = inter / np.maximum(size[:, None] + size[None, :] - inter, 1)
+    kept: list[int] = []
+    for k in range(len(items)):
+        if not kept or iou[k, kept].max() < iou_threshold:
+            kept.append(k)
+    return [items[k] for k in kept]
 
 
 def candidate_iou(rows: np.ndarray, truth_mask: np.ndarray) -> float:
