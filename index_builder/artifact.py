@@ -24,13 +24,14 @@ import shutil
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import faiss
 import numpy as np
 
-from index_builder.faiss_index import IndexConfig, set_search_params
+from index_builder.faiss_index import IndexConfig, exact_scores, set_search_params
 from index_builder.library import Library
 
 ARTIFACT_FORMAT_VERSION = 1
@@ -187,9 +188,21 @@ class Artifact:
     def version(self) -> str:
         return str(self.manifest["artifact_version"])
 
+    @cached_property
+    def _row_of_id(self) -> np.ndarray:
+        ids = self.library.ids
+        table = np.zeros(int(ids.max()) + 1 if len(ids) else 1, np.int64)
+        table[ids] = np.arange(len(ids))
+        return table
+
     def search(self, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """(scores, ids) of the top ``k`` library trajectories per query row (ids −1 past the library size)."""
-        return self.index.search(np.ascontiguousarray(queries, np.float32), k)
+        """(scores, ids) of the top ``k`` library trajectories per query row (ids −1 past the library size).
+        Scores are inner products; approximate indexes are re-scored exactly from the stored embeddings."""
+        q = np.ascontiguousarray(queries, np.float32)
+        scores, ids = self.index.search(q, k)
+        if self.manifest["config"]["index"]["kind"] != "flat":
+            scores, ids = exact_scores(self.library.embeddings, self._row_of_id, q, ids)
+        return scores, ids
 
 
 def load_artifact(root: Path | str, model_loader: ModelLoader | None = None) -> Artifact:

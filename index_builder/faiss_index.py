@@ -1,8 +1,15 @@
 """FAISS inner-product indexes over trajectory embeddings (sim(a, b) = a·b, method.md §3).
 
 * ``flat`` (default) — ``IndexIDMap(IndexFlatIP)``: exact, no training, stable ids.
-* ``ivf`` — ``IndexIVFFlat`` (inner product) with ``nlist`` lists, searched with ``nprobe``; needs training.
-* ``hnsw`` — ``IndexIDMap(IndexHNSWFlat(M, inner product))`` with ``efSearch``; cannot delete.
+* ``ivf`` — ``IndexIVFFlat`` with ``nlist`` lists, searched with ``nprobe``; needs training.
+* ``hnsw`` — ``IndexHNSWFlat`` with ``efSearch``; cannot delete.
+
+HNSW searches the standard MIPS→L2 reduction: the embeddings are not normalised and graph search under the inner
+product itself is poor (measured: recall@1 0.04 on 2·10⁴ random-network embeddings, 0.78 with the reduction).
+Library vectors get an extra coordinate √(max‖x‖² − ‖x‖²), queries a 0 (``RemapDimensionsTransform`` in an
+``IndexPreTransform``), and the L2 nearest neighbour is then the maximum inner product. IVF keeps FAISS's
+inner-product quantiser (the reduction measured worse for IVF: 0.59 vs 0.83 at 2·10⁴). Approximate indexes'
+distances are re-scored exactly from the stored embeddings (:func:`exact_scores`, done by the service).
 
 Approximate indexes are only offered with their recall@1 against the exact index measured
 (:func:`recall_at_1`). Search parameters are fixed on the index when it is built: the service never mutates
@@ -33,6 +40,13 @@ class IndexConfig:
         return asdict(self)
 
 
+def mips_to_l2(x: np.ndarray) -> np.ndarray:
+    """Append √(max‖x‖² − ‖x‖²): the L2 nearest neighbour of (q, 0) is then the maximum inner product with q."""
+    norms2 = np.einsum("ij,ij->i", x, x)
+    extra = np.sqrt(np.maximum(norms2.max() - norms2, 0.0))[:, None] if len(x) else np.zeros((0, 1))
+    return np.ascontiguousarray(np.hstack([x, extra]), np.float32)
+
+
 def build_index(embeddings: np.ndarray, ids: np.ndarray, config: IndexConfig = IndexConfig()) -> faiss.Index:
     """An index over ``embeddings`` (n, d) float32 whose search returns ``ids`` (n,) int64."""
     x = np.ascontiguousarray(embeddings, np.float32)
@@ -52,24 +66,45 @@ def build_index(embeddings: np.ndarray, ids: np.ndarray, config: IndexConfig = I
         quantizer.this.disown()
         index = ivf
     elif config.kind == "hnsw":
-        hnsw = faiss.IndexHNSWFlat(d, config.hnsw_m, faiss.METRIC_INNER_PRODUCT)
+        hnsw = faiss.IndexHNSWFlat(d + 1, config.hnsw_m)  # L2 on the MIPS-reduced vectors
         hnsw.hnsw.efConstruction = config.ef_construction
         hnsw.hnsw.efSearch = config.ef_search
-        index = faiss.IndexIDMap(hnsw)
-        index.add_with_ids(x, ids)
+        inner = faiss.IndexIDMap(hnsw)
+        inner.add_with_ids(mips_to_l2(x), ids)
+        index = faiss.IndexPreTransform(faiss.RemapDimensionsTransform(d, d + 1, False), inner)
+        index.ntotal = inner.ntotal
     else:
         raise ValueError(f"unknown index kind {config.kind!r}; choose flat, ivf or hnsw")
     return index
 
 
+def _innermost(index: faiss.Index) -> faiss.Index:
+    index = faiss.downcast_index(index)
+    while hasattr(index, "index") and not isinstance(index, faiss.IndexIVF):
+        index = faiss.downcast_index(index.index)
+    return index
+
+
 def set_search_params(index: faiss.Index, config: IndexConfig) -> None:
     """Re-apply the stored search parameters after ``faiss.read_index`` (HNSW's efSearch is not serialised)."""
-    inner = faiss.downcast_index(index.index) if isinstance(index, faiss.IndexIDMap) else index
-    if isinstance(inner, faiss.IndexHNSWFlat):
+    inner = _innermost(index)
+    if isinstance(inner, faiss.IndexHNSW):
         inner.hnsw.efSearch = config.ef_search
     ivf = faiss.try_extract_index_ivf(index)
     if ivf is not None:
         ivf.nprobe = min(config.nprobe, ivf.nlist)
+
+
+def exact_scores(
+    embeddings: np.ndarray, row_of_id: np.ndarray, queries: np.ndarray, ids: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inner-product scores of the returned ``ids`` (−1 = none), re-sorted best first (ties keep index order)."""
+    valid = ids >= 0
+    rows = row_of_id[np.where(valid, ids, 0)]
+    scores = np.einsum("bkd,bd->bk", embeddings[rows], queries).astype(np.float32)
+    scores[~valid] = -np.inf
+    order = np.argsort(-scores, axis=1, kind="stable")
+    return np.take_along_axis(scores, order, 1), np.take_along_axis(ids, order, 1)
 
 
 def recall_at_1(index: faiss.Index, exact: faiss.Index, queries: np.ndarray) -> float:

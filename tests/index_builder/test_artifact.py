@@ -166,6 +166,13 @@ def test_approximate_index_reports_recall_against_exact(ckpt: Path, tmp_path: Pa
     assert m["index"]["recall_at_1_vs_exact"] == 1.0
     art = load_artifact(tmp_path / "art", load_linear_model)
     assert art.index.ntotal == 60
+    # scores are exact inner products (HNSW searches L2 on MIPS-reduced vectors and is re-scored), best first
+    q = art.library.embeddings[:4] + 0.01
+    scores, ids = art.search(q, 5)
+    np.testing.assert_allclose(scores, np.einsum("bkd,bd->bk", art.library.embeddings[ids], q), rtol=1e-5)
+    assert np.all(np.diff(scores, axis=1) <= 0)
+    brute = np.argsort(-(q @ art.library.embeddings.T), axis=1)[:, :5]
+    np.testing.assert_array_equal(ids, brute)
 
 
 def test_recall_at_1_detects_a_lossy_index() -> None:

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Serve the embedded default: build the artifact if it is missing or does not verify, then start the service.
+#   bash scripts/serve_default.sh               # → http://0.0.0.0:8000 (DME_PORT, DME_HOST override)
+#   bash scripts/serve_default.sh --build-only  # only make sure artifacts/default exists (used by the Dockerfile)
+# Steps (each skipped when its output exists): synthetic data → `dme train --fold all` → runs/default-checkpoint
+# → `dme build-index` → artifacts/default (published atomically) → uvicorn (python -m service).
+# Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-$( [ -x .venv/bin/python ] && echo .venv/bin/python || echo python )}
+ART=${DME_ARTIFACT:-artifacts/default}
+CKPT=${DME_DEFAULT_CHECKPOINT:-runs/default-checkpoint}
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
+log() { echo "serve_default: $*" >&2; }
+
+verified() { "$PY" -c "import sys; from index_builder.artifact import verify_artifact; verify_artifact(sys.argv[1])" "$1" 2>/dev/null; }
+
+if verified "$ART"; then
+  log "artifact $ART verified"
+else
+  if [ ! -f "$CKPT/model.safetensors" ]; then
+    log "training the default model on the synthetic dataset (fold all) → $CKPT"
+    "$PY" -m dme.cli train --dataset synthetic --fold all --out "$CKPT"
+  fi
+  log "building the index → $ART"
+  "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset synthetic --out "$ART"
+fi
+
+if [ "${1:-}" = "--build-only" ]; then exit 0; fi
+log "starting the service on ${DME_HOST:-0.0.0.0}:${DME_PORT:-8000} (artifact $ART)"
+exec "$PY" -m service --artifact "$ART" --host "${DME_HOST:-0.0.0.0}" --port "${DME_PORT:-8000}"
