@@ -89,18 +89,48 @@ def test_instructions_use_synonyms_and_positions(medium) -> None:
 
 
 def test_same_words_cover_different_motions(medium) -> None:
-    """The language alone must not determine the motion: some bag of words maps to several motions."""
-    motions_of: dict[tuple[str, ...], set[str]] = {}
+    """The language alone must not determine the motion: the same key words go with several motions."""
+    seen: dict[str, set[str]] = {"push down lever": set(), "hold": set(), "pull handle": set()}
     for p in medium.pairs:
-        key = tuple(sorted(set(p.instruction.tokens) - {"the", "on", "to", "a"}))
-        motions_of.setdefault(key, set()).add(str(p.motion))
-    # compare on the verb+noun core: 'push down lever', 'turn knob clockwise', 'hold cup nozzle'
-    core: dict[frozenset[str], set[str]] = {}
-    for p in medium.pairs:
-        toks = set(p.instruction.tokens)
-        k = frozenset(toks & {"push", "down", "lever", "handle", "pull", "up", "knob", "hold", "cup", "nozzle"})
-        core.setdefault(k, set()).add(str(p.motion))
-    assert any(len(v) > 1 for v in core.values())
+        t = set(p.instruction.tokens)
+        for key in seen:
+            if set(key.split()) <= t:
+                seen[key].add(str(p.motion))
+    assert seen["push down lever"] >= {"lever_push_down", "lever_slide_down"}
+    assert seen["hold"] >= {"nozzle_hold_below", "nozzle_hold_front"}
+    assert len(seen["pull handle"]) >= 3
+
+
+def _occupancy(points: np.ndarray) -> np.ndarray:
+    h, _ = np.histogramdd(points, bins=10, range=[(-0.125, 0.125)] * 3)
+    v = h.ravel()
+    return v / (np.linalg.norm(v) + 1e-9)
+
+
+@pytest.mark.slow
+def test_language_only_and_shape_only_neighbours_fall_short_of_both() -> None:
+    """Nearest training pair by words, by part shape, or by both (5-fold, expert transferred): both must win."""
+    from dme.dtw_mt import dtw_mt
+    from dme.language import Vocabulary
+
+    ds = generate(SyntheticConfig(n_objects=60, points_per_scene=6000))
+    expert = {pid: ds.demos[i].trajectory for pid, i in ds.expert_of.items()}
+    hits: dict[str, list[bool]] = {"lang": [], "shape": [], "both": []}
+    for fold in ds.fold_numbers:
+        test = [p for p in ds.pairs if ds.folds[p.object_id] == fold]
+        train = [p for p in ds.pairs if ds.folds[p.object_id] != fold]
+        voc = Vocabulary.build([p.instruction.tokens for p in train])
+        L = np.stack([voc.bag_of_words(p.instruction.tokens) for p in train])
+        L /= np.linalg.norm(L, axis=1, keepdims=True) + 1e-9
+        G = np.stack([_occupancy(p.part.points) for p in train])
+        for p in test:
+            lv = voc.bag_of_words(p.instruction.tokens)
+            sl, sg = L @ (lv / (np.linalg.norm(lv) + 1e-9)), G @ _occupancy(p.part.points)
+            for name, score in (("lang", sl), ("shape", sg), ("both", sl + sg)):
+                j = int(np.argmax(score))
+                hits[name].append(dtw_mt(expert[train[j].pair_id], expert[p.pair_id]) < 10)
+    acc = {k: float(np.mean(v)) for k, v in hits.items()}
+    assert acc["both"] > acc["lang"] + 0.05 and acc["both"] > acc["shape"] + 0.05, acc
 
 
 def _knob_part(variant: str, R: np.ndarray) -> PartModel:

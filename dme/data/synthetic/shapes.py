@@ -195,7 +195,12 @@ def _push_bar(rng: np.random.Generator) -> tuple[list[Primitive], dict[str, floa
     return prims, {"half_len": half_len, "standoff": standoff + 0.009}
 
 
-def _nozzle(rng: np.random.Generator) -> tuple[list[Primitive], dict[str, float]]:
+def _nozzle(rng: np.random.Generator, variant: str = "below") -> tuple[list[Primitive], dict[str, float]]:
+    """A round spout (pointing down from an overhang) or, facing the user, a wide rectangular dispenser mouth."""
+    if variant == "front":
+        w, h, length = rng.uniform(0.03, 0.07), rng.uniform(0.008, 0.015), rng.uniform(0.01, 0.025)
+        prims = [box([0, 0, length / 2], (w, h, length / 2), 0), box([0, h * 1.6, 0.004], (w * 1.1, 0.004, 0.004), 0)]
+        return prims, {"r": w, "length": length}
     r = rng.uniform(0.006, 0.016)
     length = rng.uniform(0.025, 0.055)
     prims = [cylinder([0, 0, 0], [0, 0, 1], r, length, 0)]
@@ -401,7 +406,7 @@ def _part_shape(
         prims, params = _push_bar(rng)
         return variant, prims, params
     if category == "nozzle":
-        prims, params = _nozzle(rng)
+        prims, params = _nozzle(rng, variant)
         return variant, prims, params
     if category == "switch":
         v = "toggle" if rng.random() < 0.6 else "rocker"
