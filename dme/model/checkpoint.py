@@ -29,10 +29,10 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from dme.data.dataset import Dataset
-from dme.data.types import Pair, Trajectory
+from dme.data.types import Pair, Scene, Trajectory
 from dme.language import Vocabulary
 from dme.model.config import RunConfig
-from dme.model.inputs import Normalization, bag_of_words, raw_pc_feature
+from dme.model.inputs import Normalization, bag_of_words, raw_pc_feature, scene_context
 from dme.model.network import DMENetwork, parameter_count
 from dme.model.train import TrainedModel
 
@@ -149,12 +149,15 @@ class LoadedModel:
         scene_points: np.ndarray | None = None,
         sensor_origin: np.ndarray | None = None,
         grid: np.ndarray | None = None,
+        scene: Scene | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """(1, D_p), (1, |V|) network inputs, built as in training.
 
         Accepts a :class:`Pair` (its grid or part points; for scenes pass ``scene_points``/``sensor_origin``,
         part frame), a ``(points, tokens)`` tuple, or keywords (``points``/``grid`` and ``tokens``/``text``).
-        ``scene_points`` are the scene's other points and ``sensor_origin`` the camera, both in the part frame.
+        ``scene_points`` are the scene's other points and ``sensor_origin`` the camera, both in the part frame;
+        or pass the :class:`Scene` (scene frame, labelled) with a Pair, as training did when
+        ``config.train.use_scene`` (the training inputs of a synthetic pair = ``pair_inputs(pair, scene=...)``).
         """
         from dme.grids import coarse_grid, compact_grids
         from dme.language import tokenize
@@ -165,6 +168,8 @@ class LoadedModel:
             if self.norm.pc_features == "coarse" or pair.part is None:
                 raw = raw_pc_feature(None, pair, self.norm.pc_features, use_scene=False)
             else:
+                if scene is not None:
+                    scene_points, sensor_origin = scene_context(scene, pair)
                 raw = compact_grids(pair.part.points, scene_points, sensor_origin)
         else:
             if pair_or_points_and_tokens is not None:

@@ -68,3 +68,23 @@ def test_unknown_words_are_counted(tmp_path: Path, trained) -> None:  # type: ig
 def test_load_refuses_incomplete_directories(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"model\.safetensors"):
         load_checkpoint(tmp_path)
+
+
+def test_pair_inputs_rebuild_training_inputs_from_points_and_scene(tmp_path: Path, tiny_part_split: FoldSplit) -> None:
+    split = tiny_part_split
+    m = make_method("dme-no-pretrain", eval_every=0, max_epochs=1, progress=False)
+    m.fit(split)
+    t = m.trained
+    assert t is not None and t.norm.pc_features == "compact" and t.config.model.pc_dim == 2000
+    save_checkpoint(tmp_path / "p", t, dataset=split.dataset)
+    loaded = load_checkpoint(tmp_path / "p")
+    ds = split.dataset
+    pairs = split.test_pairs[:3]
+    pc, bow = pair_inputs_for(split, pairs, t.vocab, t.norm, True)
+    for i, p in enumerate(pairs):
+        pair = ds.pair_by_id[p]
+        pc1, bow1 = loaded.pair_inputs(pair, scene=ds.scenes[pair.object_id])
+        np.testing.assert_array_equal(pc1[0], pc.numpy()[i])
+        np.testing.assert_array_equal(bow1[0], bow.numpy()[i])
+        pc_plain, _ = loaded.pair_inputs((pair.part.points, pair.instruction.tokens))  # type: ignore[union-attr]
+        assert not np.array_equal(pc_plain[0], pc.numpy()[i])  # the scene context is part of the input
