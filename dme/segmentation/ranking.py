@@ -10,8 +10,9 @@ Score of candidate c for instruction l:  ψ(c, l) = ψ_feat(c) · (ψ_pc(c, l) +
 * ψ_pc: mean over the ``k_p`` training segments most similar to c (cosine of occupancy grids) of
   ``sim_grid + β · sim_lang(best instruction of that segment, l)``; a non-manipulable segment (a candidate of a
   training scene that is no part) contributes the set value ``non_manipulable_value`` instead.
-* ψ_lang: mean over the ``k_l`` training instructions most similar to l of the grid cosine between their
-  (expert/labelled) segment and c.
+* ψ_lang: over the ``k_l`` training instructions most similar to l, the grid cosine between their
+  (expert/labelled) segment and c, averaged with the language similarities as weights (our choice: an unweighted
+  mean lets the k_l-th, barely related instruction count as much as an identical one).
 * ψ_feat = sigmoid(wᵀφ(c)), φ = [facing the sensor (cos of the angle between the body normal and the line to the
   sensor), on the object's front (that angle < 45°), reach from an imaginary 170 cm person (distance to a
   shoulder 0.2 m below the sensor), distance from the central view ray, 1]; w is fitted by logistic regression on
@@ -273,7 +274,9 @@ class SegmentDatabase:
         kl = min(cfg.k_l, lsim.size)
         if kl:
             top = np.argpartition(-lsim, kl - 1)[:kl]
-            psi_lang = g[:, self.instruction_segment[top]].mean(axis=1)
+            w = np.maximum(lsim[top], 0.0)
+            w = w / w.sum() if w.sum() > 0 else np.full(kl, 1.0 / kl)
+            psi_lang = g[:, self.instruction_segment[top]] @ w
         else:
             psi_lang = np.zeros(g.shape[0])
         return psi_pc, psi_lang

@@ -1,0 +1,112 @@
+"""Segment ranking: the labelled part wins for its instruction; grids match dme.grids; the database round-trips."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dme.data.types import Scene
+from dme.grids import block_average, full_grid
+from dme.language import tokenize
+from dme.segmentation.candidates import SegmentationConfig
+from dme.segmentation.ranking import (
+    SegmentDatabase,
+    choose_parts_for_manual,
+    rank_candidates,
+    segment_grid,
+    sparse_grids,
+)
+from dme.segmentation.scenes import SceneSegmentation, segment_scene
+from dme.segmentation.toy import toy_scene
+
+LEVER = "pull the lever down"
+HANDLE = "open the door with the handle"
+
+
+@pytest.fixture(scope="module")
+def train_and_test() -> tuple[SceneSegmentation, SceneSegmentation]:
+    return segment_scene(toy_scene("box_lever_handle", 100_000, seed=1)), segment_scene(
+        toy_scene("box_lever_handle", 80_000, seed=2)
+    )
+
+
+def _database(train: SceneSegmentation) -> SegmentDatabase:
+    lever, handle = (int(np.argmax(train.iou[:, k])) for k in (0, 1))
+    assert train.iou[lever, 0] >= 0.5 and train.iou[handle, 1] >= 0.5
+    negatives = [i for i in range(len(train.candidates)) if train.iou[i].max() < 0.2]
+    points = [train.candidates[i].part_points() for i in (lever, handle, *negatives)]
+    manip = [True, True] + [False] * len(negatives)
+    return SegmentDatabase.from_segments(points, manip, [(0, tokenize(LEVER)), (1, tokenize(HANDLE))])
+
+
+def test_ranking_picks_the_labelled_part(train_and_test) -> None:
+    train, test = train_and_test
+    db = _database(train)
+    scene = test.scene
+    for text, part in ((LEVER, 0), (HANDLE, 1)):
+        ranked = rank_candidates(scene.points, test.candidates, tokenize(text), db, scene.sensor_origin)
+        top = ranked[0][0]
+        assert test.iou[top, part] >= 0.5, text
+        assert [s for _, s in ranked] == sorted((s for _, s in ranked), reverse=True)
+
+
+def test_manual_gets_one_part_per_step(train_and_test) -> None:
+    train, test = train_and_test
+    db = _database(train)
+    steps = [tokenize(HANDLE), tokenize(LEVER)]
+    for distinct in (False, True):
+        chosen = choose_parts_for_manual(
+            test.scene.points, test.candidates, steps, db, test.scene.sensor_origin, distinct=distinct
+        )
+        assert test.iou[chosen[0][0], 1] >= 0.5 and test.iou[chosen[1][0], 0] >= 0.5
+        assert all(0.0 < p <= 1.0 for _, p in chosen)
+
+
+def test_pointed_point_separates_identical_parts() -> None:
+    base = toy_scene("panel_knob", 20_000)
+    knob = base.labels == 0
+    shift = np.array([-0.12, 0.0, 0.0], np.float32)  # a second, identical knob 12 cm to the left
+    pts = np.concatenate([base.points, base.points[knob] + shift])
+    labels = np.concatenate([base.labels, np.full(int(knob.sum()), 1, np.int32)])
+    scene = Scene("two_knobs", pts, labels, ("knob_a", "knob_b"), base.sensor_origin)
+    seg = segment_scene(scene, SegmentationConfig())
+    a, b = (int(np.argmax(seg.iou[:, k])) for k in (0, 1))
+    assert seg.iou[a, 0] >= 0.5 and seg.iou[b, 1] >= 0.5
+    db = SegmentDatabase.from_segments([seg.candidates[a].part_points()], [True], [(0, tokenize("turn the knob"))])
+    for target, want in ((a, 0), (b, 1)):
+        pointed = seg.candidates[target].points.mean(axis=0)
+        top = rank_candidates(scene.points, seg.candidates, tokenize("turn the knob"), db, None, pointed)[0][0]
+        assert seg.iou[top, want] >= 0.5
+
+
+def test_segment_grid_is_the_block_averaged_full_grid() -> None:
+    rng = np.random.default_rng(0)
+    for scale in ([0.02, 0.01, 0.005], [0.08, 0.03, 0.01]):  # a small part, and one reaching the cube's faces
+        pts = rng.normal(scale=scale, size=(600, 3))
+        np.testing.assert_allclose(segment_grid(pts), block_average(full_grid(pts), 2), atol=1e-6)
+    a = rng.normal(scale=[0.02, 0.01, 0.005], size=(600, 3))
+    b = a + rng.normal(scale=0.003, size=a.shape)
+    fa, fb = full_grid(a), full_grid(b)
+    cos_full = float((fa * fb).sum() / np.linalg.norm(fa) / np.linalg.norm(fb))
+    s = sparse_grids([segment_grid(a), segment_grid(b)])
+    cos_ours = float((s @ s.T).toarray()[0, 1])
+    assert abs(cos_ours - cos_full) < 0.06
+
+
+def test_database_round_trip(tmp_path: Path, train_and_test) -> None:
+    train, test = train_and_test
+    db = _database(train)
+    db.feature_weights = np.array([1.0, 0.5, -1.0, -2.0, 0.1])
+    path = tmp_path / "segments.npz"
+    db.save(path)
+    back = SegmentDatabase.load(path)
+    assert len(back) == len(db) and back.vocab == db.vocab
+    scene = test.scene
+    r1 = rank_candidates(scene.points, test.candidates, tokenize(LEVER), db, scene.sensor_origin)
+    r2 = rank_candidates(scene.points, test.candidates, tokenize(LEVER), back, scene.sensor_origin)
+    assert [i for i, _ in r1][:3] == [i for i, _ in r2][:3]
+    np.testing.assert_allclose([s for _, s in r1], [s for _, s in r2], rtol=2e-3)  # float16 storage
+    with np.load(path, allow_pickle=False) as z:  # loads without pickle
+        assert "grid_data" in z
