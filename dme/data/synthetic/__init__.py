@@ -126,7 +126,7 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
         object_pairs: list[tuple[int, object, str, dict[str, float]]] = []
         for j, part in enumerate(parts):
             motion = motion_of(part, lrng)
-            text = instruction_text(lrng, motion, part.category, kind, position_words(descr, j), part.tag)
+            text = instruction_text(lrng, motion, part.category, kind, position_words(descr, j), part.tag, part.variant)
             inv = np.linalg.inv(part.frame)
             sel = points[labels == j]
             local = sel @ inv[:3, :3].T + inv[:3, 3]

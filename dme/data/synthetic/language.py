@@ -180,8 +180,15 @@ def position_words(parts: list[tuple[str, str, np.ndarray]], i: int) -> str:
     return names[int(np.nonzero(order == k)[0][0])] + " "
 
 
-def instruction_text(rng: np.random.Generator, motion: str, category: str, kind: str, pos: str, tag: str) -> str:
-    tpl = TEMPLATES[motion][int(rng.integers(len(TEMPLATES[motion])))]
+def instruction_text(
+    rng: np.random.Generator, motion: str, category: str, kind: str, pos: str, tag: str, variant: str = ""
+) -> str:
+    """One instruction for a part. Rocker switches are often worded like buttons ("Press the switch to turn it
+    on"), so "press" + "switch"/"button" can mean a plain press or pressing one half of a rocker."""
+    key = motion
+    if variant.startswith("rocker") and rng.random() < 0.5:
+        key = "button_push"
+    tpl = TEMPLATES[key][int(rng.integers(len(TEMPLATES[key])))]
     pick = lambda xs: xs[int(rng.integers(len(xs)))]  # noqa: E731
     if tag and rng.random() < 0.7 and category in ("nozzle", "lever", "button", "knob"):
         pos = pos + tag + " "
