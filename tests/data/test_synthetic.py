@@ -63,7 +63,7 @@ def test_part_points_are_the_labelled_scene_points_in_the_part_frame(small) -> N
         assert p.part is not None and p.part_name in scene.part_names
         k = scene.part_names.index(p.part_name)
         sel = scene.points[scene.labels == k].astype(np.float64)
-        assert len(sel) >= SMALL.min_part_points
+        assert len(sel) >= SMALL.min_points()
         inv = np.linalg.inv(p.part.frame)
         np.testing.assert_allclose(p.part.points, sel @ inv[:3, :3].T + inv[:3, 3], atol=2e-5)
         assert p.part.category is not None and p.motion is not None

@@ -54,6 +54,11 @@ class SyntheticConfig:
     wrong_demo_rate: float = 0.17  # share of crowd demos that are wrong
     with_scenes: bool = True  # keep full scenes in Dataset.scenes (parts are always built from them)
     min_part_points: int = 20  # a part seen with fewer points (after retries) is dropped from the object
+    # (for small clouds the threshold is lowered to points_per_scene // 1500, at least 3; see min_points())
+
+    def min_points(self) -> int:
+        return max(3, min(self.min_part_points, self.points_per_scene // 1500))
+
     sensor: SensorConfig = field(default_factory=SensorConfig)
 
 
@@ -68,7 +73,7 @@ def _view_object(rng: np.random.Generator, model: ObjectModel, cfg: SyntheticCon
         origin, R = sensor_pose(rng, model.center, cfg.sensor, min_elev, az_bias)
         view = render(rng, prims, focus, origin, R, cfg.points_per_scene, cfg.sensor, protect=len(model.parts))
         counts = np.bincount(view.labels[view.labels >= 0], minlength=len(model.parts))
-        score = int(np.sum(counts >= cfg.min_part_points))
+        score = int(np.sum(counts >= cfg.min_points()))
         if best is None or score > best[0]:
             best = (score, view, counts)
         if score == len(model.parts):
@@ -106,7 +111,7 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
         for redo in range(10):  # a new model when no part can be seen well enough
             model = make_object(orng, oid, kind)
             points, labels, origin, counts = _view_object(np.random.default_rng([seed, i, 2, redo]), model, cfg)
-            keep = [k for k in range(len(model.parts)) if counts[k] >= cfg.min_part_points]
+            keep = [k for k in range(len(model.parts)) if counts[k] >= cfg.min_points()]
             if keep:
                 break
         if not keep:
