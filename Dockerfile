@@ -28,10 +28,9 @@ RUN set -e; \
 # dependencies (cached while pyproject.toml is unchanged), then the code
 COPY pyproject.toml README.md ./
 COPY clients/pyproject.toml clients/README.md ./clients/
-RUN python - <<'PY' > /tmp/requirements.txt && pip install -q -r /tmp/requirements.txt && rm /tmp/requirements.txt
-import tomllib
-print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]))
-PY
+RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
+      > /tmp/requirements.txt \
+ && pip install -q -r /tmp/requirements.txt && rm /tmp/requirements.txt
 COPY dme ./dme
 COPY index_builder ./index_builder
 COPY service ./service

@@ -185,3 +185,38 @@ def test_recall_at_1_detects_a_lossy_index() -> None:
     r = recall_at_1(ivf, exact, q)
     assert 0.0 < r < 1.0
     assert recall_at_1(exact, exact, q) == 1.0
+
+
+def test_kill_9_during_a_build_leaves_the_last_complete_artifact(ckpt: Path, tmp_path: Path) -> None:
+    """A real SIGKILL while the new artifact is being written: the old one still verifies and loads."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "art"
+    m1 = build(ckpt, out)
+    code = f"""
+import time
+import index_builder.builder as b
+from index_builder.testing import load_linear_model, tiny_dataset
+def slow(*a, **k):
+    print("writing", flush=True)
+    time.sleep(60)
+b.write_manifest = slow
+cfg = b.BuildConfig({str(ckpt)!r}, segments=False)
+b.build_artifact(cfg, {str(out)!r}, load_linear_model, dataset=tiny_dataset(seed=9))
+"""
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == b"writing"
+        assert any(p.name.startswith(".art.tmp-") for p in tmp_path.iterdir())
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    time.sleep(0.1)
+    assert verify_artifact(out)["artifact_version"] == m1["artifact_version"]
+    assert load_artifact(out, load_linear_model).version == m1["artifact_version"]
