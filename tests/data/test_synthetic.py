@@ -113,7 +113,7 @@ def test_language_only_and_shape_only_neighbours_fall_short_of_both() -> None:
     from dme.dtw_mt import dtw_mt
     from dme.language import Vocabulary
 
-    ds = generate(SyntheticConfig(n_objects=60, points_per_scene=6000))
+    ds = generate(SyntheticConfig(n_objects=60))  # measured: lang 68.5 %, shape 64.6 %, both 79.5 % < 10
     expert = {pid: ds.demos[i].trajectory for pid, i in ds.expert_of.items()}
     hits: dict[str, list[bool]] = {"lang": [], "shape": [], "both": []}
     for fold in ds.fold_numbers:
