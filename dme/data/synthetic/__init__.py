@@ -1,7 +1,7 @@
 """The embedded default dataset: a deterministic, Robobarista-like synthetic generator.
 
     from dme.data.synthetic import SyntheticConfig, generate
-    ds = generate(SyntheticConfig())                      # ~115 objects, ~250 pairs, ~1,250 crowd demos
+    ds = generate(SyntheticConfig())                      # 115 objects, 243 pairs, 1,209 crowd demos (seed 0)
     ds = generate(SyntheticConfig(n_objects=15, points_per_scene=8000))   # small, for tests
     python -m dme.data.synthetic --n-objects 115          # summary, timing and DTW-MT statistics
 
