@@ -10,9 +10,9 @@ Pipeline (Open3D where it has the operation, numpy for what it lacks):
 
 1. voxel down-sampling (numpy, the same voxel averaging as Open3D's ``voxel_down_sample`` but keeping the
    input→voxel map, which Open3D only offers as slow per-voxel lists);
-2. optional removal of dominant planes (walls, tables): Open3D RANSAC ``segment_plane``; a plane is removed only when
-   it holds ≥ ``plane_min_fraction`` of the points and is wider than ``plane_min_extent`` (so the appliance's own
-   front panel stays);
+2. optional removal of background planes (walls, tables): Open3D RANSAC ``segment_plane``; a plane is removed only
+   when it is big and the rest of the scene lies on its sensor side (so the appliance's own panels stay; see
+   :func:`remove_dominant_planes`);
 3. normals at a small and a large radius (Open3D ``estimate_normals``), oriented towards the sensor
    (``orient_normals_towards_camera_location``);
 4. Difference of Normals Δn̂ = (n̂_s − n̂_l)/2 (Ioannou et al. 2012); points with ‖Δn̂‖ > threshold are kept;
@@ -66,10 +66,13 @@ class SegmentationConfig:
 
     voxel_size: float = 0.004
     remove_planes: bool = True
-    max_planes: int = 2
+    max_planes: int = 3
     plane_distance: float = 0.008
     plane_min_fraction: float = 0.15
-    plane_min_extent: float = 0.6
+    plane_min_extent: float = 0.3
+    plane_behind_fraction: float = (
+        0.9  # share of the other points that must lie on the sensor side of a background plane
+    )
     plane_iterations: int = 150
     plane_sample: int = 4000  # RANSAC runs on at most this many points; inliers are then taken over all points
     scales: tuple[ScaleParams, ...] = (
@@ -186,28 +189,57 @@ def _normals(pcd: o3d.geometry.PointCloud, radius: float, max_nn: int, origin: n
     return np.asarray(pcd.normals).copy()
 
 
-def remove_dominant_planes(points: np.ndarray, config: SegmentationConfig) -> np.ndarray:
-    """(M,) bool mask of points NOT on a dominant plane (wall, table); RANSAC via Open3D ``segment_plane``."""
+def remove_dominant_planes(
+    points: np.ndarray,
+    config: SegmentationConfig,
+    sensor_origin: np.ndarray | None = None,
+    planes_out: list[tuple[np.ndarray, float]] | None = None,
+) -> np.ndarray:
+    """(M,) bool mask of points NOT on a background plane (wall, table); RANSAC via Open3D ``segment_plane``.
+
+    The largest planes are found one after the other; a plane counts as background when it is big enough
+    (``plane_min_fraction`` of the points, ``plane_min_extent`` wide) and at least ``plane_behind_fraction`` of the
+    other points lie on its sensor side — everything stands on a table or in front of a wall, while the appliance's
+    own front or top face has the rest of the body behind it. A plane that is not background is kept and excluded
+    from the next RANSAC round. The removed planes (unit normal towards the sensor, offset) are appended to
+    ``planes_out``.
+    """
     keep = np.ones(len(points), bool)
     if not config.remove_planes:
         return keep
+    origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     o3d.utility.random.seed(config.seed)
     rng = np.random.default_rng(config.seed)
-    for _ in range(config.max_planes):
-        idx = np.nonzero(keep)[0]
+    searchable = np.ones(len(points), bool)
+    removed = 0
+    for _ in range(config.max_planes + 2):  # up to two non-background planes may come first
+        if removed >= config.max_planes:
+            break
+        idx = np.nonzero(searchable)[0]
         if idx.size < 100:
             break
         sample = idx if idx.size <= config.plane_sample else rng.choice(idx, config.plane_sample, replace=False)
         model, _ = _pcd(points[sample]).segment_plane(config.plane_distance, 3, config.plane_iterations)
-        a, b, c, d = model
-        dist = np.abs(points[idx] @ np.array([a, b, c]) + d) / max(float(np.linalg.norm([a, b, c])), 1e-12)
-        inliers = idx[dist < config.plane_distance]
-        if inliers.size < config.plane_min_fraction * idx.size:
+        normal = np.asarray(model[:3], np.float64)
+        scale = max(float(np.linalg.norm(normal)), 1e-12)
+        normal, d = normal / scale, float(model[3]) / scale
+        if normal @ origin + d < 0:  # orient the plane's normal towards the sensor
+            normal, d = -normal, -d
+        signed = points @ normal + d
+        on_plane = searchable & (np.abs(signed) < config.plane_distance)
+        inliers = np.flatnonzero(on_plane)
+        if inliers.size < config.plane_min_fraction * np.count_nonzero(keep):
             break
+        searchable[inliers] = False
         pts = points[inliers]
-        if float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) < config.plane_min_extent:
-            break  # the biggest plane left is the appliance's own panel: keep it
-        keep[inliers] = False
+        wide = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) >= config.plane_min_extent
+        others = keep & ~on_plane
+        in_front = float(np.mean(signed[others] > -config.plane_distance)) if others.any() else 1.0
+        if wide and in_front >= config.plane_behind_fraction:
+            keep[inliers] = False
+            removed += 1
+            if planes_out is not None:
+                planes_out.append((normal, d))
     return keep
 
 
@@ -241,7 +273,8 @@ def generate_candidates(
     with _timed(t, "downsample"):
         down, down_index = voxel_downsample(pts, cfg.voxel_size)
     with _timed(t, "planes"):
-        kept = remove_dominant_planes(down, cfg)
+        planes: list[tuple[np.ndarray, float]] = []
+        kept = remove_dominant_planes(down, cfg, origin, planes)
     kidx = np.nonzero(kept)[0]
     kpts = down[kidx]
     if kidx.size < cfg.min_cluster_points:
@@ -268,7 +301,7 @@ def generate_candidates(
         with _timed(t, "clustering"):
             clusters = _euclidean_clusters(kpts, np.nonzero(don > s.don_threshold)[0], s.cluster_eps, cfg)
         with _timed(t, "completion"):
-            first = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in clusters]
+            first = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si, planes) for m in clusters]
             first = [it for it in first if it is not None]
         if cfg.merge_pass and first:
             # a part whose DoN response is broken into pieces (the flat top of a long handle bar) is whole again
@@ -277,7 +310,7 @@ def generate_candidates(
                 union = np.unique(np.concatenate([it[1] for it in first]))
                 merged = _euclidean_clusters(kpts, union, s.cluster_eps, cfg)
             with _timed(t, "completion"):
-                second = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si) for m in merged]
+                second = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si, planes) for m in merged]
                 completed += [it for it in second if it is not None]
         completed += first
     with _timed(t, "completion"):
@@ -320,9 +353,12 @@ def _grow(
     origin: np.ndarray,
     cfg: SegmentationConfig,
     scale: int,
+    planes: list[tuple[np.ndarray, float]] = (),  # type: ignore[assignment]
 ) -> _Item | None:
     """Complete a cluster and apply the hand-size bounds; None when it fails them."""
-    grown, body_n, surface = _complete(kpts, normals_small, normals_large, don, threshold, tree, members, origin, cfg)
+    grown, body_n, surface = _complete(
+        kpts, normals_small, normals_large, don, threshold, tree, members, origin, cfg, planes
+    )
     if not cfg.min_cluster_points <= grown.size <= cfg.max_cluster_points:
         return None
     ext = principal_extent(kpts[grown])
@@ -341,6 +377,7 @@ def _complete(
     members: np.ndarray,
     origin: np.ndarray,
     cfg: SegmentationConfig,
+    planes: list[tuple[np.ndarray, float]] = (),  # type: ignore[assignment]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Grow a DoN cluster by the points in its footprint that stand above the surrounding body surface.
 
@@ -352,15 +389,23 @@ def _complete(
     near = np.asarray(tree.query_ball_point(c, radius + cfg.fill_margin), dtype=np.int64)
     is_member = np.zeros(len(kpts), bool)
     is_member[members] = True
+    wall = None
+    for pn, pd in planes:  # a part right on a removed wall (a wall-mounted switch): that wall is its body surface
+        if 0.0 <= float(pn @ c + pd) < 0.5 * radius + 0.01:
+            wall = (pn, -float(pn @ c + pd))
+            break
     ring = near[~is_member[near] & (don[near] <= threshold)]
-    if ring.size < 5:
+    if wall is not None:
+        n, base = wall
+    elif ring.size >= 5:
+        n, ring = _body_surface(normals_small, near[~is_member[near]], origin - c)
+        base = float(np.median((kpts[ring] - c) @ n))
+    else:
         n = normals_large[members].mean(axis=0)
         if float(np.linalg.norm(n)) < 1e-9:
             n = origin - c
         n = n / np.linalg.norm(n)
         return np.sort(members), (n if np.dot(n, origin - c) >= 0 else -n), None
-    n, ring = _body_surface(normals_small, near[~is_member[near]], origin - c)
-    base = float(np.median((kpts[ring] - c) @ n))
     if not cfg.fill:
         return np.sort(members), n, c + base * n
     # footprint: within the members' in-plane radius (+1 voxel) around the centroid
@@ -371,12 +416,13 @@ def _complete(
     r_in = float(np.linalg.norm(member_inplane, axis=1).max()) + cfg.voxel_size
     add = near[(height > cfg.fill_height) & (np.linalg.norm(inplane, axis=1) <= r_in)]
     grown = np.union1d(members, add)
-    # the body surface once more, from the ring around the completed part (the part's own flat faces are now in)
-    is_member[grown] = True
-    ring2 = near[~is_member[near] & (don[near] <= threshold)]
-    if ring2.size >= 5:
-        n, ring2 = _body_surface(normals_small, near[~is_member[near]], origin - c)
-        base = float(np.median((kpts[ring2] - c) @ n))
+    if wall is None:
+        # the body surface once more, from the ring around the completed part (its own flat faces are now in)
+        is_member[grown] = True
+        ring2 = near[~is_member[near] & (don[near] <= threshold)]
+        if ring2.size >= 5:
+            n, ring2 = _body_surface(normals_small, near[~is_member[near]], origin - c)
+            base = float(np.median((kpts[ring2] - c) @ n))
     return grown, n, c + base * n
 
 
