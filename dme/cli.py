@@ -103,6 +103,7 @@ DELEGATED = {
     "build-index": ("index_builder.cli", "main", "embed a trajectory library into a FAISS artifact"),
     "serve": ("service.cli", "main", "start the REST inference service"),
     "evaluate-segmentation": ("dme.segmentation.evaluate", "main", "Table II on synthetic scenes"),
+    "tsne": ("dme.evaluation.tsne", "main", "t-SNE plot of the embedding space h3 for one fold"),
 }
 
 
