@@ -52,7 +52,7 @@ class TrainConfig:
     """Training of method.md §3: relevant/irrelevant sets, loss-augmented hinge, AdaDelta, early stopping."""
 
     seed: int = 0
-    t_s: float = 8.0  # relevant: Δ(τ*, τ) < t_S
+    t_s: float = 10.0  # relevant: Δ(τ*, τ) < t_S
     t_d: float = 20.0  # irrelevant: Δ(τ*, τ) > t_D
     alpha: float = 0.2  # loss augmentation of the most-violating search
     margin: str = "loss"
@@ -74,7 +74,7 @@ class TrainConfig:
     sda_sparsity: float = 1e-3  # L1 weight on the hidden activations
     sda_batch_size: int = 128
     sda_lr: float = 1e-3  # Adam for the auto-encoders
-    embed_pretrain_epochs: int = 10  # h2,pl and h2,τ stages
+    embed_pretrain_epochs: int = 2  # h2,pl and h2,τ stages
     threads: int = 1  # torch threads (1: deterministic and cheap for this tiny network)
     progress: bool = True
 
