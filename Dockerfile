@@ -11,9 +11,9 @@ FROM ${BASE}
 ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1 \
     DEBIAN_FRONTEND=noninteractive OMP_NUM_THREADS=1
 
-# Open3D's shared-library needs
+# Open3D's shared-library needs (libEGL: imported by open3d 0.19+ even headless)
 RUN apt-get update -qq \
- && apt-get install -y -qq --no-install-recommends libusb-1.0-0 libgl1 libgomp1 >/dev/null \
+ && apt-get install -y -qq --no-install-recommends libusb-1.0-0 libgl1 libegl1 libgomp1 >/dev/null \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /app

@@ -69,6 +69,7 @@ def main() -> None:
     ap.add_argument("--nprobe", type=int, default=16)
     ap.add_argument("--hnsw-m", type=int, default=32)
     ap.add_argument("--ef-search", type=int, default=64)
+    ap.add_argument("--hnsw-max-n", type=int, default=200_000, help="skip HNSW above this size (slow build)")
     args = ap.parse_args()
     faiss.omp_set_num_threads(args.threads)
     torch.set_num_threads(args.threads)
@@ -87,6 +88,9 @@ def main() -> None:
         ]
         exact = None
         for name, cfg in configs:
+            if cfg.kind == "hnsw" and n > args.hnsw_max_n:
+                print(f"{n:>9,} {name:<28} skipped (n > --hnsw-max-n {args.hnsw_max_n:,})", flush=True)
+                continue
             t0 = time.perf_counter()
             index = build_index(x, ids, cfg)
             build_s = time.perf_counter() - t0
