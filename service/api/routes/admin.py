@@ -17,7 +17,7 @@ router = APIRouter(prefix="/v1/admin", tags=["admin"], dependencies=[AdminAuth])
     "/reload",
     operation_id="admin_reload",
     response_model=ReloadOut,
-    responses={code: {"model": ErrorOut} for code in (401, 403, 422)},
+    responses={code: {"model": ErrorOut} for code in (400, 401, 403, 422)},
     openapi_extra={
         "requestBody": {
             "required": False,
@@ -33,7 +33,7 @@ async def reload(request: Request, runtime: RuntimeDep) -> dict[str, object]:
     if body.strip():
         try:
             doc = json.loads(body)
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise HTTPException(
                 400, f'body is not valid JSON ({exc}); send {{"artifact": "/path"}} or nothing'
             ) from None

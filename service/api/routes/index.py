@@ -7,12 +7,17 @@ from typing import Any
 from fastapi import APIRouter
 
 from service.api.deps import ArtifactDep, InferenceAuth
-from service.schemas import IndexOut
+from service.schemas import ErrorOut, IndexOut
 
 router = APIRouter(prefix="/v1", tags=["index"], dependencies=[InferenceAuth])
 
 
-@router.get("/index", operation_id="get_index", response_model=IndexOut)
+@router.get(
+    "/index",
+    operation_id="get_index",
+    response_model=IndexOut,
+    responses={code: {"model": ErrorOut} for code in (401, 503)},
+)
 async def get_index(art: ArtifactDep) -> dict[str, Any]:
     m = art.manifest
     return {

@@ -37,7 +37,18 @@ def _body(scene: bool) -> dict[str, Any]:
     }
     for ct in CONTENT_TYPES:
         content[ct] = {"schema": {"type": "string", "format": "binary"}}
-    return {"requestBody": {"required": True, "content": content}}
+    # binary bodies carry everything else in the query string (ignored for JSON bodies)
+    q: list[tuple[str, dict[str, Any]]] = [
+        ("instruction", {"type": "string"}),
+        ("k", {"type": "integer", "minimum": 1}),
+        ("format", {"type": "string", "enum": sorted(set(CONTENT_TYPES.values()))}),
+    ]
+    if scene:
+        q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
+    else:
+        q.append(("frame", {"type": "string", "description": "16 comma-separated numbers, row-major"}))
+    params = [{"name": n, "in": "query", "required": False, "schema": sch} for n, sch in q]
+    return {"parameters": params, "requestBody": {"required": True, "content": content}}
 
 
 _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 413, 415, 422, 503)}

@@ -16,7 +16,7 @@ router = APIRouter(prefix="/v1", tags=["trajectories"], dependencies=[InferenceA
     "/trajectories/{trajectory_id}",
     operation_id="get_trajectory",
     response_model=LibraryTrajectoryOut,
-    responses={404: {"model": ErrorOut}},
+    responses={code: {"model": ErrorOut} for code in (401, 404, 422, 503)},
 )
 async def get_trajectory(trajectory_id: int, art: ArtifactDep) -> dict[str, Any]:
     lib = art.library
