@@ -11,6 +11,8 @@ Per held-out pair (a part + instruction whose object has a labelled scene):
 * ranking success — the top-ranked candidate for the pair's instruction has IoU ≥ 0.5 with the true part
   (reported over all pairs, and given segmentation success: the paper's robot rates are conditional, stage by
   stage — 83.3% segmentation, 91.1% inference, 86.4% execution, 39/60 end to end);
+* identical parts (another part of the same category on the object, e.g. a left and a right handle) can only be
+  told apart by the paper's optional pointed 3D point: ``pointing_sigma`` simulates it for those pairs;
 * manual success — the same with :func:`~.ranking.choose_parts_for_manual` over each manual's steps;
 * trajectory accuracy (when ``predict`` is given) — the trajectory predicted for the chosen candidate (in the
   candidate's frame) is mapped into the true part's frame (``T_part⁻¹ · T_cand``) and compared with the pair's
@@ -58,8 +60,11 @@ def _split_rows(
     rank_config: RankingConfig,
     predict: Predict | None,
     progress: bool,
+    pointing_sigma: float | None = None,
+    seed: int = 0,
 ) -> list[dict[str, Any]]:
     train = [o for o in ds.objects if o not in held_out]
+    rng = np.random.default_rng(seed)
     db = build_segment_database(ds, train, rank_config, segmentations=segs, progress=progress)
     rows: list[dict[str, Any]] = []
     step_ok: dict[int, bool] = {}
@@ -90,9 +95,19 @@ def _split_rows(
             _best_c, best_iou = ss.best_for_part(k)
             row["best_iou"] = best_iou
             row["segmentation"] = best_iou >= 0.5
+            pointed = None
+            same = [
+                q
+                for q in ds.pairs_of_objects({oid})
+                if q.part_name != p.part_name and q.part is not None and p.part is not None
+                and q.part.category == p.part.category
+            ]  # fmt: skip
+            row["identical_parts"] = bool(same)
+            if pointing_sigma is not None and same:  # the user points at the part (paper: for identical parts)
+                pointed = scene.points[scene.labels == k].mean(axis=0) + rng.normal(0.0, pointing_sigma, 3)
             if ss.candidates:
                 terms = score_candidates(
-                    scene.points, ss.candidates, p.instruction.tokens, db, scene.sensor_origin, None, grids, feats
+                    scene.points, ss.candidates, p.instruction.tokens, db, scene.sensor_origin, pointed, grids, feats
                 )
                 top = int(np.argmax(terms.score))
                 row["chosen_iou"] = float(ss.iou[top, k])
@@ -145,10 +160,17 @@ def segmentation_report(
     rank_config: RankingConfig | None = None,
     predict: Predict | None = None,
     progress: bool = True,
+    pointing_sigma: float | None = None,
+    segmentations: dict[str, SceneSegmentation] | None = None,
 ) -> dict[str, Any]:
-    """Table II on labelled scenes (see the module docstring). ``held_out``: one split; else ``folds`` (default:
-    all of ``ds``'s folds), each held out in turn. ``predict(pair, candidate_part) -> Trajectory`` (candidate
-    frame) enables the trajectory column."""
+    """Table II on labelled scenes (see the module docstring).
+
+    ``held_out``: one split; else ``folds`` (default: all of ``ds``'s folds), each held out in turn.
+    ``predict(pair, candidate_part) -> Trajectory`` (candidate frame) enables the trajectory column.
+    ``pointing_sigma`` (m): for pairs whose object has another part of the same category, simulate the paper's
+    pointed 3D point as the true part's centroid plus Gaussian noise. ``segmentations``: reuse
+    :func:`segment_scenes` output.
+    """
     rcfg = rank_config or RankingConfig()
     scfg = seg_config or SegmentationConfig()
     if held_out is not None:
@@ -157,11 +179,11 @@ def segmentation_report(
         splits = [ds.fold_objects(f) for f in (folds if folds is not None else ds.fold_numbers)]
     needed = sorted(o for o in ds.objects if o in ds.scenes)
     t0 = time.perf_counter()
-    segs = segment_scenes(ds, needed, scfg, progress)
-    seg_time = (time.perf_counter() - t0) / max(len(segs), 1)
+    segs = segmentations if segmentations is not None else segment_scenes(ds, needed, scfg, progress)
+    seg_time = (time.perf_counter() - t0) / max(len(segs), 1) if segmentations is None else None
     rows: list[dict[str, Any]] = []
     for split in splits:
-        rows += _split_rows(ds, split, segs, rcfg, predict, progress)
+        rows += _split_rows(ds, split, segs, rcfg, predict, progress, pointing_sigma)
     by_kind: dict[str, list[dict[str, Any]]] = defaultdict(list)
     by_category: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
@@ -172,8 +194,10 @@ def segmentation_report(
         "per_kind": {k: _summary(v) for k, v in sorted(by_kind.items())},
         "per_category": {k: _summary(v) for k, v in sorted(by_category.items())},
         "candidates_per_scene": round(float(np.mean([len(s.candidates) for s in segs.values()])), 1) if segs else 0,
-        "segmentation_seconds_per_scene": round(seg_time, 3),
+        "segmentation_seconds_per_scene": None if seg_time is None else round(seg_time, 3),
         "splits": len(splits),
+        "pointing_sigma": pointing_sigma,
+        "identical_part_pairs": sum(bool(r["identical_parts"]) for r in rows),
         "paper_robot": PAPER_ROBOT,
         "segmentation_config": asdict(scfg),
         "ranking_config": asdict(rcfg),
@@ -197,3 +221,33 @@ def report_markdown(report: dict[str, Any]) -> str:
     p = report["paper_robot"]
     lines.append(f"| paper (PR2, 3 objects) | 60 trials | {p['segmentation']} | {p['inference']} | – | – | – |")
     return "\n".join(lines)
+
+
+def model_predictor(model: Any, ds: Dataset, train_objects: Iterable[str]) -> Predict:
+    """``predict(pair, candidate_part)`` from a loaded DME checkpoint (``dme.model.checkpoint.LoadedModel``).
+
+    The pool is the crowd demonstrations of the training objects' pairs, embedded once; a candidate's input is built
+    as in training (``LoadedModel.pair_inputs`` with the scene's other points and the sensor in the candidate's
+    frame), and the pool trajectory with the highest similarity is returned, as a trajectory in the candidate frame.
+    """
+    from dme.grids import to_part_frame
+
+    train = set(train_objects)
+    pool = [i for i, d in enumerate(ds.demos) if not d.expert and ds.pair_by_id[d.pair_id].object_id in train]
+    if not pool:
+        raise ValueError("model_predictor: no training demonstrations")
+    trajs = [ds.demos[i].trajectory for i in pool]
+    emb_t = model.embed_trajectories(model.trajectory_inputs(trajs))
+    use_scene = bool(getattr(model.config.train, "use_scene", False))
+
+    def predict(pair: Pair, part: Part) -> Trajectory:
+        scene = ds.scenes.get(pair.object_id)
+        kw: dict[str, Any] = {}
+        if use_scene and scene is not None:
+            kw["scene_points"] = to_part_frame(scene.points, part.frame)
+            kw["sensor_origin"] = to_part_frame(scene.sensor_origin[None], part.frame)[0]
+        pc, bow = model.pair_inputs(points=part.points, tokens=pair.instruction.tokens, **kw)
+        z = model.embed_pairs(pc, bow)
+        return trajs[int(np.argmax(emb_t @ z[0]))]
+
+    return predict

@@ -62,7 +62,7 @@ _GRID_CONFIG = GridConfig()
 class RankingConfig:
     k_p: int = 5
     k_l: int = 5
-    beta: float = 0.5
+    beta: float = 8.0  # weight of the language term in ψ_pc (not given in the paper; swept 0.5–20 on synthetic folds)
     non_manipulable_value: float = 0.0
     pointed_sigma: float = 0.05  # m
     negative_iou: float = 0.2  # training candidates with IoU below this with every part are non-manipulable
