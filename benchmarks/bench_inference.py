@@ -12,6 +12,7 @@ timing is the mean over the stated number of queries after a warm-up.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -28,16 +29,18 @@ PAPER_DME_MS = 0.0135
 PAPER_SUNG_MS = 2.3206
 
 
-def per_query_us(fn: Callable[[int], None], n_queries: int, batch: int) -> float:
+def per_query_us(fn: Callable[[int], None], n_queries: int, batch: int) -> tuple[float, float]:
+    """(wall, process CPU) µs per query. With one thread, CPU time is the less load-sensitive figure on a
+    shared machine (it excludes time the process waited for a core)."""
     fn(0)  # warm-up
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     done = 0
     i = 0
     while done < n_queries:
         fn(i)
         done += batch
         i += 1
-    return (time.perf_counter() - t0) / done * 1e6
+    return (time.perf_counter() - t0) / done * 1e6, (time.process_time() - c0) / done * 1e6
 
 
 def main() -> None:
@@ -92,8 +95,8 @@ def main() -> None:
         embed = per_query_us(dme_batch(b, "none"), q, b)
         total = per_query_us(dme_batch(b, "faiss"), q, b)
         numpy_total = per_query_us(dme_batch(b, "numpy"), q, b)
-        rows.append((f"DME embed + FAISS IndexFlatIP top-1, batch {b}", total, f"embed alone {embed:.1f} µs"))
-        rows.append((f"DME embed + numpy argmax, batch {b}", numpy_total, ""))
+        rows.append((f"DME embed + FAISS IndexFlatIP top-1, batch {b}", *total, f"embed alone {embed[1]:.1f} µs CPU"))
+        rows.append((f"DME embed + numpy argmax, batch {b}", *numpy_total, ""))
 
     sung = Sung2015Network(cfg)
     sung.eval()
@@ -102,18 +105,20 @@ def main() -> None:
         pcs, bows = pc[:b], bow[:b]
         reps = max(1, args.sung_queries // b)
         score_all(sung, pcs, bows, pool)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(reps):
             np.argmax(score_all(sung, pcs, bows, pool), axis=1)
         us = (time.perf_counter() - t0) / (reps * b) * 1e6
-        rows.append((f"Sung-2015-style score_all + argmax, batch {b}", us, ""))
+        cpu = (time.process_time() - c0) / (reps * b) * 1e6
+        rows.append((f"Sung-2015-style score_all + argmax, batch {b}", us, cpu, ""))
 
     print(f"# inference speed, pool {args.pool}, {args.threads} thread(s), {source}, torch {torch.__version__}, "
           f"faiss {faiss.__version__}, {platform.processor() or platform.machine()}")  # fmt: skip
     print(f"# DME parameters {n_params:,}; Sung-2015-style parameters {sung_params:,}")
-    print(f"{'method':<52} {'µs/query':>10}  {'vs paper DME 13.5 µs':>21}  note")
-    for name, us, note in rows:
-        print(f"{name:<52} {us:>10.2f}  {us / (PAPER_DME_MS * 1000):>20.2f}×  {note}")
+    print(f"# load average {os.getloadavg()[0]:.1f} at the end")
+    print(f"{'method':<50} {'wall µs/q':>10} {'CPU µs/q':>9}  {'CPU vs 13.5 µs':>14}  note")
+    for name, us, cpu, note in rows:
+        print(f"{name:<50} {us:>10.2f} {cpu:>9.2f}  {cpu / (PAPER_DME_MS * 1000):>13.2f}×  {note}")
     print(f"paper: DME {PAPER_DME_MS * 1000:.1f} µs, Sung et al. {PAPER_SUNG_MS * 1000:.0f} µs (GTX Titan X, Theano)")
 
 

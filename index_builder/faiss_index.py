@@ -4,12 +4,13 @@
 * ``ivf`` — ``IndexIVFFlat`` with ``nlist`` lists, searched with ``nprobe``; needs training.
 * ``hnsw`` — ``IndexHNSWFlat`` with ``efSearch``; cannot delete.
 
-HNSW searches the standard MIPS→L2 reduction: the embeddings are not normalised and graph search under the inner
-product itself is poor (measured: recall@1 0.04 on 2·10⁴ random-network embeddings, 0.78 with the reduction).
-Library vectors get an extra coordinate √(max‖x‖² − ‖x‖²), queries a 0 (``RemapDimensionsTransform`` in an
-``IndexPreTransform``), and the L2 nearest neighbour is then the maximum inner product. IVF keeps FAISS's
-inner-product quantiser (the reduction measured worse for IVF: 0.59 vs 0.83 at 2·10⁴). Approximate indexes'
-distances are re-scored exactly from the stored embeddings (:func:`exact_scores`, done by the service).
+Both approximate kinds search the standard MIPS→L2 reduction: the embeddings are not normalised (norms 2.2 / 5.4 /
+16.7 at the 1 / 50 / 99 % points for the default checkpoint), and coarse-quantiser or graph search under the inner
+product itself is poor — measured on 10⁵ trajectory embeddings of the default checkpoint, recall@1 of IVF
+(nprobe 16) 0.19 under the inner product vs 0.98 with the reduction; HNSW on 2·10⁴ random-network embeddings
+0.04 vs 0.78. Library vectors get an extra coordinate √(max‖x‖² − ‖x‖²), queries a 0
+(``RemapDimensionsTransform`` in an ``IndexPreTransform``), and the L2 nearest neighbour is then the maximum
+inner product. Their distances are L2, so :func:`exact_scores` re-scores the returned ids (the service does).
 
 Approximate indexes are only offered with their recall@1 against the exact index measured
 (:func:`recall_at_1`). Search parameters are fixed on the index when it is built: the service never mutates
@@ -55,22 +56,22 @@ def build_index(embeddings: np.ndarray, ids: np.ndarray, config: IndexConfig = I
     if config.kind == "flat":
         index: faiss.Index = faiss.IndexIDMap(faiss.IndexFlatIP(d))
         index.add_with_ids(x, ids)
-    elif config.kind == "ivf":
-        nlist = config.nlist or max(1, min(n, int(4 * np.sqrt(n))))
-        quantizer = faiss.IndexFlatIP(d)
-        ivf = faiss.IndexIVFFlat(quantizer, d, nlist, faiss.METRIC_INNER_PRODUCT)
-        ivf.train(x)
-        ivf.add_with_ids(x, ids)
-        ivf.nprobe = min(config.nprobe, nlist)
-        ivf.own_fields = True
-        quantizer.this.disown()
-        index = ivf
-    elif config.kind == "hnsw":
-        hnsw = faiss.IndexHNSWFlat(d + 1, config.hnsw_m)  # L2 on the MIPS-reduced vectors
-        hnsw.hnsw.efConstruction = config.ef_construction
-        hnsw.hnsw.efSearch = config.ef_search
-        inner = faiss.IndexIDMap(hnsw)
-        inner.add_with_ids(mips_to_l2(x), ids)
+    elif config.kind in ("ivf", "hnsw"):
+        augmented = mips_to_l2(x)
+        if config.kind == "ivf":
+            nlist = config.nlist or max(1, min(n, int(4 * np.sqrt(n))))
+            quantizer = faiss.IndexFlatL2(d + 1)
+            inner: faiss.Index = faiss.IndexIVFFlat(quantizer, d + 1, nlist, faiss.METRIC_L2)
+            inner.train(augmented)
+            inner.nprobe = min(config.nprobe, nlist)
+            inner.own_fields = True
+            quantizer.this.disown()
+        else:
+            hnsw = faiss.IndexHNSWFlat(d + 1, config.hnsw_m)  # L2 on the MIPS-reduced vectors
+            hnsw.hnsw.efConstruction = config.ef_construction
+            hnsw.hnsw.efSearch = config.ef_search
+            inner = faiss.IndexIDMap(hnsw)
+        inner.add_with_ids(augmented, ids)
         index = faiss.IndexPreTransform(faiss.RemapDimensionsTransform(d, d + 1, False), inner)
         index.ntotal = inner.ntotal
     else:
