@@ -201,6 +201,11 @@ def config_for_method(method: str, base: RunConfig | None = None, **overrides: A
         variant: dict[str, Any] = {"train.margin": "constant"}  # a ranking hinge with margin 1
     elif method in METHOD_VARIANTS:
         variant = METHOD_VARIANTS[method]
+    elif method == "dme-no-multiseg":
+        raise ValueError(
+            "dme-no-multiseg: the multiple-segmentation augmentation is not implemented, so every DME variant here "
+            "already trains on the expert segmentation only ('dme' is the paper's 'w/o Mult. Seg.' setting)"
+        )
     else:
         raise ValueError(f"unknown method {method!r}; choose one of {', '.join([*METHOD_VARIANTS, 'sung2015'])}")
     return base.override(method=method, **variant, **overrides)
