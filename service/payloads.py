@@ -27,6 +27,7 @@ Errors are :class:`RequestError` with the status to answer and a message saying 
 
 from __future__ import annotations
 
+import asyncio
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -60,8 +61,9 @@ class RequestError(Exception):
         self.message = message
 
 
-async def read_body(request: Request, limit: int) -> bytes:
-    """The whole body, refusing (413) a declared or actual size over ``limit`` before reading it all."""
+async def read_body(request: Request, limit: int, timeout_s: float | None = None) -> bytes:
+    """The whole body, refusing (413) a declared or actual size over ``limit`` before reading it all, and (408)
+    a body not received whole within ``timeout_s`` seconds (a slow or stalled client must not hold the server)."""
     declared = request.headers.get("content-length")
     if declared is not None:
         try:
@@ -73,8 +75,9 @@ async def read_body(request: Request, limit: int) -> bytes:
                 413, f"request body of {n:,} bytes exceeds the limit of {limit:,} bytes; downsample the cloud"
             )
     chunks: list[bytes] = []
-    total = 0
-    try:
+
+    async def read_all() -> None:
+        total = 0
         async for chunk in request.stream():
             total += len(chunk)
             if total > limit:
@@ -82,8 +85,15 @@ async def read_body(request: Request, limit: int) -> bytes:
                     413, f"request body exceeds the limit of {limit:,} bytes; downsample the cloud or send binary"
                 )
             chunks.append(chunk)
+
+    try:
+        await asyncio.wait_for(read_all(), timeout_s)
     except ClientDisconnect:
         raise RequestError(400, "client disconnected before the body was complete") from None
+    except TimeoutError:
+        raise RequestError(
+            408, f"the request body was not received within {timeout_s:g} s (DME_BODY_TIMEOUT_S); send it at once"
+        ) from None
     return b"".join(chunks)
 
 
@@ -153,6 +163,9 @@ def parse_frame(value: Any) -> np.ndarray:
     return T
 
 
+MAX_INSTRUCTION_CHARS = 1000
+
+
 def check_instructions(items: Sequence[Any]) -> list[str]:
     from dme.language import tokenize
 
@@ -163,6 +176,12 @@ def check_instructions(items: Sequence[Any]) -> list[str]:
             raise RequestError(422, f"{where}: expected a string, got {type(text).__name__}")
         if not text.strip():
             raise RequestError(422, f"{where}: the instruction is empty; say what to do, e.g. 'Pull the handle'")
+        if len(text) > MAX_INSTRUCTION_CHARS:
+            raise RequestError(
+                422, f"{where}: {len(text):,} characters is more than {MAX_INSTRUCTION_CHARS:,}; send a short sentence"
+            )
+        if "\ufffd" in text:  # what a query string's invalid UTF-8 decodes to
+            raise RequestError(422, f"{where}: the instruction is not valid UTF-8 text; percent-encode UTF-8")
         if not tokenize(text):
             raise RequestError(422, f"{where}: the instruction has no words; say what to do, e.g. 'Pull the handle'")
         out.append(text)
@@ -183,13 +202,15 @@ def parse_k(value: Any, cap: int) -> int:
     return k
 
 
-async def parse_cloud_request(request: Request, limit: int, max_points: int, cap: int, scene: bool) -> CloudRequest:
+async def parse_cloud_request(
+    request: Request, limit: int, max_points: int, cap: int, scene: bool, body_timeout_s: float | None = None
+) -> CloudRequest:
     """Parse a JSON or binary inference request (see the module docstring)."""
     mt = media_type(request)
     q = request.query_params
     fmt_param = q.get("format")
     if mt in JSON_TYPES and fmt_param is None:
-        body = await read_body(request, limit)
+        body = await read_body(request, limit, body_timeout_s)
         try:
             doc = json.loads(body)
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -216,7 +237,7 @@ async def parse_cloud_request(request: Request, limit: int, max_points: int, cap
             raise RequestError(
                 415, f"Content-Type {mt or '(none)'!r} is not supported; use one of {known} (or ?format=ply|pcd|...)"
             )
-        body = await read_body(request, limit)
+        body = await read_body(request, limit, body_timeout_s)
         if not body:
             raise RequestError(400, "the body is empty; send the point cloud as the request body")
         points = parse_binary_cloud(body, fmt, max_points)

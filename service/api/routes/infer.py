@@ -51,7 +51,7 @@ def _body(scene: bool) -> dict[str, Any]:
     return {"parameters": params, "requestBody": {"required": True, "content": content}}
 
 
-_ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 413, 415, 422, 503)}
+_ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 408, 413, 415, 422, 503)}
 
 
 @router.post(
@@ -64,7 +64,7 @@ _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code i
 async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
     s = runtime.settings
     timer = Timer()
-    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, scene=False)
+    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
     timer.lap("parse")
     doc = await infer_part(
         art, runtime.batcher, runtime.cpu_executor, req.points, req.instructions[0], req.k, req.frame, timer
@@ -83,7 +83,7 @@ async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactD
 async def infer_scene_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
     s = runtime.settings
     timer = Timer()
-    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, scene=True)
+    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
     timer.lap("parse")
     doc = await infer_scene(
         art,
