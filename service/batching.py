@@ -1,7 +1,8 @@
 """Micro-batching of embedding + search with a bounded wait.
 
 Concurrent requests put ``(artifact, pc, bow, k)`` on an asyncio queue; one worker task takes the first item,
-waits at most ``max_delay_s`` for more (up to ``max_batch``), and runs one ``embed_pairs`` + one FAISS search per
+waits at most ``max_delay_s`` for more (up to ``max_batch``; not at all when every request in flight is already in
+the batch), and runs one ``embed_pairs`` + one FAISS search per
 artifact in the batch on a worker thread (FAISS and torch are fastest with one call per batch, not one per
 thread). Each request keeps the artifact it started with, so a reload never mixes generations.
 """
@@ -45,11 +46,15 @@ class MicroBatcher:
         max_batch: int = 64,
         max_delay_s: float = 0.002,
         on_batch: Callable[[int], None] | None = None,
+        in_flight: Callable[[], int] | None = None,
     ) -> None:
         self.executor = executor
         self.max_batch = max_batch
         self.max_delay_s = max_delay_s
         self.on_batch = on_batch
+        # requests somewhere in the pipeline (parsing, inputs, queued): when all of them are already in the batch,
+        # nobody else can join it, so it is dispatched without waiting out the window
+        self.in_flight = in_flight
         self._queue: asyncio.Queue[_Item] | None = None
         self._task: asyncio.Task[None] | None = None
 
@@ -84,6 +89,8 @@ class MicroBatcher:
                 continue
             except asyncio.QueueEmpty:
                 pass
+            if self.in_flight is not None and self.in_flight() <= len(items):
+                break
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
                 break

@@ -51,6 +51,7 @@ class Runtime:
         segmenter.configure(self.settings.segmentation_workers)
         if self.model_loader is None and self.settings.model_loader:
             self.model_loader = resolve_loader(self.settings.model_loader)
+        self.in_flight = 0  # inference requests being served (counted by the routes)
         self.holder = ArtifactHolder(self.model_loader)
         self.holder.on_swap = self._on_swap
         # one thread runs every embedding + search batch (torch/FAISS use their own pinned pools inside it)
@@ -63,6 +64,7 @@ class Runtime:
             max_batch=self.settings.batch_max_size,
             max_delay_s=self.settings.batch_max_delay_ms / 1000.0,
             on_batch=self.metrics.batch_size.observe,
+            in_flight=lambda: self.in_flight,
         )
 
     def _on_swap(self, art: Artifact) -> None:

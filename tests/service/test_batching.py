@@ -82,3 +82,21 @@ def test_concurrent_requests_through_the_server_match_sequential_ones(server: st
     le1 = next(float(x.split()[-1]) for x in text.splitlines() if x.startswith('dme_batch_size_bucket{le="1.0"}'))
     total = next(float(x.split()[-1]) for x in text.splitlines() if x.startswith("dme_batch_size_count"))
     assert le1 < total
+
+
+def test_lone_request_skips_the_window_when_nothing_else_is_in_flight(artifacts: dict[str, Path]) -> None:
+    art = load_artifact(artifacts["a"], load_linear_model)
+    pc, bow = part_inputs(art.model, np.random.default_rng(2).normal(scale=0.03, size=(50, 3)), ["pull"])
+
+    async def run(in_flight: int) -> float:
+        b = MicroBatcher(ThreadPoolExecutor(1), max_batch=64, max_delay_s=1.0, in_flight=lambda: in_flight)
+        await b.start()
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        await b.submit(art, pc, bow, 1)
+        dt = loop.time() - t0
+        await b.stop()
+        return dt
+
+    assert asyncio.run(run(1)) < 0.5  # the only request in flight is in the batch: no wait
+    assert asyncio.run(run(2)) >= 0.9  # another request is on its way: the window is waited out

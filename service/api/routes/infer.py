@@ -64,11 +64,15 @@ _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code i
 async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
     s = runtime.settings
     timer = Timer()
-    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
-    timer.lap("parse")
-    doc = await infer_part(
-        art, runtime.batcher, runtime.cpu_executor, req.points, req.instructions[0], req.k, req.frame, timer
-    )
+    runtime.in_flight += 1
+    try:
+        req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
+        timer.lap("parse")
+        doc = await infer_part(
+            art, runtime.batcher, runtime.cpu_executor, req.points, req.instructions[0], req.k, req.frame, timer
+        )
+    finally:
+        runtime.in_flight -= 1
     runtime.metrics.observe_stages(doc["timings_ms"])
     return JSONResponse(doc)
 
@@ -83,18 +87,22 @@ async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactD
 async def infer_scene_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
     s = runtime.settings
     timer = Timer()
-    req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
-    timer.lap("parse")
-    doc = await infer_scene(
-        art,
-        runtime.batcher,
-        runtime.cpu_executor,
-        runtime.cpu_executor,
-        req.points,
-        req.instructions,
-        req.k,
-        req.sensor_origin,
-        timer,
-    )
+    runtime.in_flight += 1
+    try:
+        req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
+        timer.lap("parse")
+        doc = await infer_scene(
+            art,
+            runtime.batcher,
+            runtime.cpu_executor,
+            runtime.cpu_executor,
+            req.points,
+            req.instructions,
+            req.k,
+            req.sensor_origin,
+            timer,
+        )
+    finally:
+        runtime.in_flight -= 1
     runtime.metrics.observe_stages(doc["timings_ms"])
     return JSONResponse(doc)
