@@ -9,18 +9,24 @@ Layout (every file listed with its size and sha256 in ``manifest.json``, written
     segments.npz       the training-segment database for segment ranking (dme.segmentation.ranking)
 
 Publishing (:func:`publish`) writes into a temporary directory beside the target, fsyncs every file and
-directory, then renames it into place; an existing artifact at the target is moved aside first and removed
-afterwards, so a reader sees the old complete artifact, nothing, or the new complete one — never a mix.
+directory, then swaps it with the existing artifact in one ``renameat2(RENAME_EXCHANGE)`` (Linux) and removes
+the old one, so a reader (or a restart after ``kill -9``) sees the old complete artifact or the new complete one —
+never a mix. Without the exchange the old one is moved aside first (a moment with no artifact at the target).
+Temporary directories (``.<name>.tmp-<hex8>``, ``.<name>.old-<hex8>``) are refused by :func:`verify_artifact`.
 Loading (:func:`load_artifact`) verifies the manifest first: a missing manifest (partial), a wrong format
 version, a missing file or a sha256 mismatch (corruption) raises :class:`ArtifactError` naming the file.
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import hashlib
 import json
 import os
+import re
 import shutil
+import sys
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -39,6 +45,9 @@ MANIFEST = "manifest.json"
 INDEX_FILE = "index.faiss"
 MODEL_DIR = "model"
 SEGMENTS_FILE = "segments.npz"
+
+
+TEMP_NAME = re.compile(r"^\..+\.(tmp|old)-[0-9a-f]{8}$")  # new_tmp_dir / publish names: never loadable
 
 
 class ArtifactError(RuntimeError):
@@ -85,6 +94,23 @@ def write_manifest(root: Path, info: dict[str, Any]) -> dict[str, Any]:
     return manifest
 
 
+def exchange_paths(a: Path, b: Path) -> bool:
+    """Atomically swap two directory entries (Linux ``renameat2(RENAME_EXCHANGE)``); False where unsupported."""
+    if not sys.platform.startswith("linux"):
+        return False
+    fn = getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+    if fn is None:
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    at_fdcwd, rename_exchange = -100, 2
+    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP):  # the filesystem cannot exchange
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
 def publish(tmp: Path, target: Path) -> None:
     """Atomically move the complete artifact ``tmp`` to ``target`` (same filesystem; see module docstring)."""
     for p in tmp.rglob("*"):
@@ -99,8 +125,10 @@ def publish(tmp: Path, target: Path) -> None:
         link = parent / f".{target.name}.link-{uuid.uuid4().hex[:8]}"
         os.symlink(real.name, link)
         os.replace(link, target)
+    elif target.exists() and exchange_paths(tmp, target):
+        old = tmp  # one atomic swap: the target is the old or the new artifact at every instant
     else:
-        if target.exists():
+        if target.exists():  # no exchange: a short window where the target is missing (the old is kept aside)
             old = parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
             os.rename(target, old)
         os.rename(tmp, target)
@@ -122,6 +150,10 @@ def verify_artifact(root: Path | str) -> dict[str, Any]:
     root = Path(root)
     if not root.is_dir():
         raise ArtifactError(f"{root}: artifact directory does not exist (build one with `dme build-index`)")
+    if TEMP_NAME.match(root.resolve().name):
+        raise ArtifactError(
+            f"{root}: a temporary directory of a build or a publish (never served); load the published artifact"
+        )
     mpath = root / MANIFEST
     if not mpath.is_file():
         raise ArtifactError(f"{mpath}: manifest missing — the artifact is partial or not an artifact; rebuild it")
