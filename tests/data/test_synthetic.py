@@ -107,13 +107,11 @@ def _occupancy(points: np.ndarray) -> np.ndarray:
     return v / (np.linalg.norm(v) + 1e-9)
 
 
-@pytest.mark.slow
-def test_language_only_and_shape_only_neighbours_fall_short_of_both() -> None:
-    """Nearest training pair by words, by part shape, or by both (5-fold, expert transferred): both must win."""
+def _expert_transfer_accuracy(ds) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Nearest training pair by words, by part shape, or by both (5-fold, its expert transferred): share < 10."""
     from dme.dtw_mt import dtw_mt
     from dme.language import Vocabulary
 
-    ds = generate(SyntheticConfig(n_objects=60))  # measured: lang 68.5 %, shape 64.6 %, both 79.5 % < 10
     expert = {pid: ds.demos[i].trajectory for pid, i in ds.expert_of.items()}
     hits: dict[str, list[bool]] = {"lang": [], "shape": [], "both": []}
     for fold in ds.fold_numbers:
@@ -129,8 +127,28 @@ def test_language_only_and_shape_only_neighbours_fall_short_of_both() -> None:
             for name, score in (("lang", sl), ("shape", sg), ("both", sl + sg)):
                 j = int(np.argmax(score))
                 hits[name].append(dtw_mt(expert[train[j].pair_id], expert[p.pair_id]) < 10)
-    acc = {k: float(np.mean(v)) for k, v in hits.items()}
-    assert acc["both"] > acc["lang"] + 0.05 and acc["both"] > acc["shape"] + 0.05, acc
+    return {k: float(np.mean(v)) for k, v in hits.items()}
+
+
+def test_language_only_and_shape_only_neighbours_fall_short_of_both() -> None:
+    """Fast variant of the Table-I check below: expert-to-expert transfer on a medium set (~10 s)."""
+    acc = _expert_transfer_accuracy(generate(SyntheticConfig(n_objects=80, points_per_scene=8000)))
+    assert acc["both"] > acc["lang"] + 0.07 and acc["both"] > acc["shape"] + 0.07, acc
+
+
+@pytest.mark.slow
+def test_table_one_baselines_need_both_modalities() -> None:
+    """The project's Table-I harness (pool = crowd demos, pick = medoid, target = expert) on 60 objects: language
+    alone and point cloud alone each fall clearly short of both; chance is far off; the oracle is near 100 %."""
+    from dme.evaluation.baselines import BASELINES, make_baseline
+    from dme.evaluation.run import evaluate
+
+    ds = generate(SyntheticConfig(n_objects=60, points_per_scene=8000))
+    res = evaluate(ds, [make_baseline(b) for b in BASELINES], progress=False)
+    acc = {k: m.aggregate("accuracy")[0] for k, m in res.methods.items()}
+    dtw = {k: m.aggregate("dtw_per_instruction")[0] for k, m in res.methods.items()}
+    assert acc["oracle"] > 97 and acc["chance"] < 20 and dtw["chance"] > 20, (acc, dtw)
+    assert acc["lang-grid-nn"] > acc["lang-nn"] + 6 and acc["lang-grid-nn"] > acc["grid-nn"] + 6, acc
 
 
 def _knob_part(variant: str, R: np.ndarray) -> PartModel:

@@ -10,6 +10,14 @@ and cylinders, standing on a table in front of a wall (or mounted on the wall), 
 horizontal / vertical bar or round, dials, buttons, levers, toaster sliders, handles, push bars, nozzles,
 toggle / rocker switches) on its front, top, sides or the underside of an overhang.
 
+Hard where the paper says the problem is hard: the same words need different motions depending on the part's
+shape and orientation ("Turn the knob": the bar's angle decides the grasp roll and, left at 45°, the direction;
+"Move the lever": raised levers go down, lowered ones come up; "Pull the handle to open the door": a vertical
+handle swings the door sideways, a horizontal one drops it), and alike shapes need different motions that only
+the words tell (clockwise / counter-clockwise, push knob / turn knob, a lever resting in the middle, rocker
+switches, lid handles lifted or pressed). ``python -m dme.data.synthetic --baselines`` shows the gap quickly;
+the Table-I harness is ``dme evaluate --dataset synthetic --method all-baselines``.
+
 Frames
 ------
 * Scene frame: x to the user's right, y away from the user, z up, table top at z = 0 (metres). The sensor

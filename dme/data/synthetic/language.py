@@ -3,6 +3,12 @@
 The same words deliberately cover different motions (``"Push down the lever"`` for an arc lever, a top lever
 and a toaster slider; ``"Turn the knob clockwise"`` for horizontal-bar, vertical-bar and round knobs on the
 front, the top or a side), and one shape takes different words (clockwise / counter-clockwise, up / down).
+Where the shape decides the motion (a knob bar left at 45° turns back upright, a raised lever goes down and a
+lowered one comes up, a toggle flips to its other side, a vertical door handle swings the door sideways and a
+horizontal one drops it, a spout is held under), the words often leave the direction out (``GENERIC``: "Turn
+the knob", "Move the lever", "Flip the switch", "Pull the handle to open the door"); where the shape does not
+tell (round and upright / level bar knobs, dials, levers resting in the middle, rocker switches, lid handles
+lifted or pressed, push bars pushed or pulled, round push knobs), only the words do.
 
     python -c "from dme.data.synthetic.language import TEMPLATES; print(len(TEMPLATES))"
 """
@@ -18,7 +24,7 @@ NOUNS = {
     "lever": ["lever", "lever", "handle", "lever"],
     "slider": ["lever", "lever", "handle"],
     "handle": ["handle", "handle", "handle", "door handle"],
-    "bar": ["bar", "bar", "push bar", "paddle"],
+    "bar": ["bar", "bar", "push bar", "paddle", "lever", "button"],
     "nozzle": ["nozzle", "nozzle", "spout", "tap"],
     "switch": ["switch", "switch", "toggle", "switch"],
 }
@@ -43,6 +49,7 @@ TEMPLATES: dict[str, list[str]] = {
         "{Press} the {pos}{noun}{purpose}.",
         "{Press} {appl}{pos}{noun}{purpose}.",
         "Press down on the {pos}{noun}{purpose}.",
+        "Push in the {pos}{noun}{purpose}.",
     ],
     "lever_push_down": [
         "{PushDown} the {pos}{noun}{purpose}.",
@@ -128,6 +135,58 @@ TEMPLATES: dict[str, list[str]] = {
         "Toggle the {pos}{noun} down.",
     ],
 }
+# Words that leave the direction to the part's shape: said for motions the shape decides (a 45° knob bar turns
+# back to upright, a raised lever goes down and a lowered one comes up, a toggle flips to its other side, a
+# vertical door handle swings the door sideways and a horizontal one drops it down, a spout is held under).
+GENERIC_FAMILY = {
+    "knob_rotate_cw": "turn",
+    "knob_rotate_ccw": "turn",
+    "lever_push_down": "lever",
+    "lever_pull_up": "lever",
+    "lever_lift_up": "lever",
+    "lever_slide_down": "lever",
+    "switch_flip_up": "switch",
+    "switch_flip_down": "switch",
+    "handle_pull_open": "door",
+    "handle_pull_down": "door",
+    "nozzle_hold_below": "hold",
+    "nozzle_hold_front": "hold",
+    "button_push": "press",
+    "bar_push": "press",
+}
+GENERIC: dict[str, list[str]] = {
+    "turn": [
+        "{Turn} the {pos}{noun}{purpose}.",
+        "{Turn} the {pos}{noun} back{purpose}.",
+    ],
+    "lever": [
+        "Move the {pos}{noun}{purpose}.",
+        "Use the {pos}{noun}{purpose}.",
+    ],
+    "switch": [
+        "Flip the {pos}{noun}{purpose}.",
+        "Toggle the {pos}{noun}{purpose}.",
+    ],
+    "door": [
+        "{Pull} the {pos}{noun} to open the door.",
+        "Open the door by pulling the {pos}{noun}.",
+    ],
+    "hold": [
+        "Hold the {vessel} {below} the {pos}{noun}{purpose}.",
+        "Hold an empty {vessel} {below} the {pos}{noun}.",
+        "Place the {vessel} {below} the {pos}{noun}{purpose}.",
+        "Put the {vessel} under the {pos}{noun}.",
+    ],
+    "press": [
+        "{Press} the {pos}{noun}{purpose}.",
+        "{Press} {appl}{pos}{noun}{purpose}.",
+        "Push the {pos}{noun}{purpose}.",
+        "Use the {pos}{noun}{purpose}.",
+    ],
+}
+GENERIC_RATE = 0.6
+PURPOSE_RATE = 0.3  # share of instructions saying what for ("to brew espresso"): filler the words must see past
+
 VERBS = {
     "Turn": ["Turn", "Rotate", "Twist", "Turn", "Rotate"],
     "Press": ["Press", "Push", "Press", "Push"],
@@ -188,15 +247,19 @@ def instruction_text(
     key = motion
     if variant.startswith("rocker") and rng.random() < 0.5:
         key = "button_push"
-    tpl = TEMPLATES[key][int(rng.integers(len(TEMPLATES[key])))]
+    family = GENERIC_FAMILY.get(key)
+    if variant in ("bar_h", "bar_v", "round", "out_mid") or variant.startswith("rocker"):  # the shape does not tell
+        family = None
+    table = GENERIC[family] if family and rng.random() < GENERIC_RATE else TEMPLATES[key]
+    tpl = table[int(rng.integers(len(table)))]
     pick = lambda xs: xs[int(rng.integers(len(xs)))]  # noqa: E731
-    if tag and rng.random() < 0.7 and category in ("nozzle", "lever", "button", "knob"):
+    if tag and rng.random() < 0.5 and category in ("nozzle", "lever", "button", "knob"):
         pos = pos + tag + " "
     purposes = PURPOSE.get(kind, ["to use it"])
     purpose = ""
-    if rng.random() < 0.6:
+    if rng.random() < PURPOSE_RATE:
         purpose = " " + pick(purposes).replace("{tag}", tag or "water")
-    elif rng.random() < 0.25:
+    elif rng.random() < 0.15:
         purpose = pick(SUFFIX)
     words = {
         "noun": pick(NOUNS[category]),

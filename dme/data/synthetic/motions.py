@@ -73,6 +73,10 @@ REVERSE = {
 def motion_of(part: PartModel, rng: np.random.Generator) -> str:
     """The ground-truth motion label of a part (direction drawn where the shape allows both)."""
     c, v = part.category, part.variant
+    if c == "knob" and v in ("bar_cw", "bar_ccw"):
+        return f"knob_rotate_{v[4:]}"
+    if c == "knob" and v == "round":  # a plain round knob may be a push knob: only the words tell
+        return ("knob_rotate_cw", "knob_rotate_ccw", "button_push")[int(rng.integers(3))]
     if c in ("knob", "dial"):
         return f"{c}_rotate_{'cw' if rng.random() < 0.5 else 'ccw'}"
     if c == "button":
@@ -80,6 +84,8 @@ def motion_of(part: PartModel, rng: np.random.Generator) -> str:
     if c == "slider":
         return "lever_slide_down"
     if c == "lever":
+        if v == "out_mid":  # a lever at rest in the middle goes either way: only the words tell
+            return "lever_push_down" if rng.random() < 0.5 else "lever_pull_up"
         return {
             "out_down": "lever_push_down",
             "out_up": "lever_pull_up",
@@ -157,14 +163,14 @@ def _arc(
 def nominal_params(part: PartModel, motion: str, rng: np.random.Generator) -> dict[str, float]:
     mount_tilt = {"front": 12.0, "top": 25.0, "left": 15.0, "right": 15.0, "under": 0.0}[part.mount]
     return {
-        "tilt_az": np.radians(rng.normal(0, 15)),
-        "D": rng.uniform(0.10, 0.18),
-        "tilt": np.radians(mount_tilt + rng.uniform(-5, 20)),
-        "roll": np.radians(rng.normal(0, 10)),
-        "theta": np.radians(rng.uniform(70, 120)),
-        "psi": np.radians(rng.uniform(30, 50)),
+        "tilt_az": np.radians(rng.normal(0, 8)),
+        "D": rng.uniform(0.10, 0.22),
+        "tilt": np.radians(mount_tilt + rng.uniform(-3, 10)),
+        "roll": np.radians(rng.normal(0, 6)),
+        "theta": np.radians(rng.uniform(80, 110)),
+        "psi": np.radians(rng.uniform(35, 60)),
         "depth": rng.uniform(0.006, 0.015),
-        "stroke": rng.uniform(0.025, 0.05),
+        "stroke": rng.uniform(0.03, 0.06),
         "hinge": rng.uniform(0.15, 0.35),
         "hold_h": rng.uniform(0.07, 0.12),
         "hold_n": float(rng.integers(2, 4)),

@@ -109,7 +109,8 @@ def _knob(rng: np.random.Generator, variant: str) -> tuple[list[Primitive], dict
         return prims, {"r": r, "length": length, "bar_angle": 0.0, "grasp_z": length * 0.65}
     base = rng.uniform(0.006, 0.012)
     bar_h = rng.uniform(0.015, 0.028)
-    ang = (0.0 if variant == "bar_h" else np.pi / 2) + rng.normal(0, np.radians(6))
+    base_ang = {"bar_h": 0.0, "bar_v": np.pi / 2, "bar_cw": np.pi / 4, "bar_ccw": -np.pi / 4}[variant]
+    ang = base_ang + rng.normal(0, np.radians(6))
     Rb = rot_z(ang)
     prims = [
         cylinder([0, 0, 0], [0, 0, 1], r, base, 0),
@@ -366,6 +367,11 @@ KINDS: dict[str, dict] = {
     },
 }
 
+# buttons and spouts are everywhere on real appliances but all used alike: keep them to about a sixth each
+SLOT_WEIGHT = {"button": 0.4, "nozzle": 0.6}
+for _spec in KINDS.values():
+    _spec["slots"] = [(c, v, m, w * SLOT_WEIGHT.get(c, 1.0)) for c, v, m, w in _spec["slots"]]
+
 _PARTS_PER_OBJECT = (1, 2, 3, 4)
 _PARTS_P = (0.24, 0.36, 0.24, 0.16)
 
@@ -375,7 +381,8 @@ def _part_shape(
 ) -> tuple[str, list[Primitive], dict[str, float]]:
     """Concrete variant name, primitives (part frame) and parameters of one part."""
     if category == "knob":
-        v = rng.choice(["round", "bar_h", "bar_v"], p=[0.34, 0.33, 0.33])
+        # a bar turned off its rest position (45°, a pointer at "off") can only be turned one way back to it
+        v = rng.choice(["round", "bar_h", "bar_v", "bar_cw", "bar_ccw"], p=[0.24, 0.18, 0.18, 0.2, 0.2])
         prims, params = _knob(rng, v)
         return str(v), prims, params
     if category == "dial":
@@ -389,13 +396,15 @@ def _part_shape(
         return "down", prims, params
     if category == "lever":
         arms = {
-            "out_down": np.array([0, rng.uniform(-0.1, 0.15), 1.0]),
-            "out_up": np.array([0, rng.uniform(-0.15, 0.1), 1.0]),
+            "out_down": np.array([0, rng.uniform(0.25, 0.6), 1.0]),  # raised: it goes down
+            "out_up": np.array([0, rng.uniform(-0.6, -0.25), 1.0]),  # lowered: it comes up
             "top_user_down": np.array([0, -1.0, rng.uniform(0.2, 0.5)]),
             "top_user_up": np.array([0, -1.0, rng.uniform(0.2, 0.5)]),
             "top_up_side": np.array([0, rng.uniform(-0.3, 0.0), 1.0]),
             "front_up_side": np.array([1.0, 0, rng.uniform(0.15, 0.3)]),
         }
+        if variant in ("out_down", "out_up") and rng.random() < 0.5:  # at rest in the middle: either way
+            variant, arms["out_mid"] = "out_mid", np.array([0, rng.uniform(-0.08, 0.08), 1.0])
         prims, params = _lever(rng, arms[variant])
         return variant, prims, params
     if category == "handle":
@@ -409,7 +418,7 @@ def _part_shape(
         prims, params = _nozzle(rng, variant)
         return variant, prims, params
     if category == "switch":
-        v = "toggle" if rng.random() < 0.6 else "rocker"
+        v = "toggle" if rng.random() < 0.5 else "rocker"
         state_up = bool(rng.random() < 0.5)
         prims, params = _switch(rng, v, state_up)
         params["state_up"] = float(state_up)
