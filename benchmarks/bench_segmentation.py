@@ -26,7 +26,7 @@ from dme.data.synthetic import SyntheticConfig, generate
 from dme.segmentation.candidates import SegmentationConfig, generate_candidates
 from dme.segmentation.ranking import build_segment_database, score_candidates
 
-STAGES = ("downsample", "planes", "normals", "don", "clustering", "completion", "frames", "ranking")
+STAGES = ("downsample", "planes", "normals", "don", "clustering", "completion", "region_grow", "frames", "ranking")
 
 
 def main() -> None:

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import open3d as o3d
 from scipy import sparse
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from dme.segmentation.frames import part_frame
@@ -87,6 +88,7 @@ class SegmentationConfig:
     min_extent: float = 0.015
     max_extent: float = 0.25  # "too big for a hand"
     fill: bool = True
+    region_grow: bool = True  # also keep each candidate grown over the connected raised points (step 6)
     merge_pass: bool = True  # re-cluster the completed clusters together (see the module docstring, step 6)
     fill_margin: float = 0.025
     fill_height: float = 0.004
@@ -301,8 +303,11 @@ def generate_candidates(
         with _timed(t, "clustering"):
             clusters = _euclidean_clusters(kpts, np.nonzero(don > s.don_threshold)[0], s.cluster_eps, cfg)
         with _timed(t, "completion"):
-            first = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si, planes) for m in clusters]
-            first = [it for it in first if it is not None]
+            first = [
+                it
+                for m in clusters
+                for it in _grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si, planes, s.cluster_eps)
+            ]
         if cfg.merge_pass and first:
             # a part whose DoN response is broken into pieces (the flat top of a long handle bar) is whole again
             # once the completed pieces are clustered together; both passes are kept (over-segmentation)
@@ -310,11 +315,29 @@ def generate_candidates(
                 union = np.unique(np.concatenate([it[1] for it in first]))
                 merged = _euclidean_clusters(kpts, union, s.cluster_eps, cfg)
             with _timed(t, "completion"):
-                second = [_grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si, planes) for m in merged]
-                completed += [it for it in second if it is not None]
+                completed += [
+                    it
+                    for m in merged
+                    for it in _grow(kpts, ns, nl, don, s.don_threshold, tree, m, origin, cfg, si, planes, s.cluster_eps)
+                ]
         completed += first
     with _timed(t, "completion"):
         completed = _deduplicate(completed, cfg.dedup_iou)
+    if cfg.region_grow:
+        with _timed(t, "region_grow"):
+            eps = {si: s.cluster_eps for si, s in enumerate(cfg.scales)}
+            extra = []
+            for si, grown, body_n, surface in completed:
+                if surface is None:
+                    continue
+                v = _region_grow(kpts, tree, grown, body_n, surface, eps[si], cfg)
+                if (
+                    v is not None
+                    and cfg.min_cluster_points <= v.size <= cfg.max_cluster_points
+                    and cfg.min_extent <= principal_extent(kpts[v]) <= cfg.max_extent
+                ):
+                    extra.append((si, v, body_n, surface))
+            completed = _deduplicate(completed + extra, cfg.dedup_iou)
     with _timed(t, "frames"):
         candidates = []
         for si, grown, body_n, surface in completed:
@@ -354,17 +377,48 @@ def _grow(
     cfg: SegmentationConfig,
     scale: int,
     planes: list[tuple[np.ndarray, float]] = (),  # type: ignore[assignment]
-) -> _Item | None:
-    """Complete a cluster and apply the hand-size bounds; None when it fails them."""
+    eps: float = 0.01,
+) -> list[_Item]:
+    """Complete a cluster and apply the hand-size bounds."""
     grown, body_n, surface = _complete(
         kpts, normals_small, normals_large, don, threshold, tree, members, origin, cfg, planes
     )
-    if not cfg.min_cluster_points <= grown.size <= cfg.max_cluster_points:
+    out: list[_Item] = []
+    for v in [grown]:
+        if not cfg.min_cluster_points <= v.size <= cfg.max_cluster_points:
+            continue
+        ext = principal_extent(kpts[v])
+        if cfg.min_extent <= ext <= cfg.max_extent:
+            out.append((scale, v, body_n, surface))
+    return out
+
+
+def _region_grow(
+    kpts: np.ndarray,
+    tree: cKDTree,
+    grown: np.ndarray,
+    normal: np.ndarray,
+    surface: np.ndarray,
+    eps: float,
+    cfg: SegmentationConfig,
+) -> np.ndarray | None:
+    """The completed cluster plus every point standing above the same body surface that is connected to it (within
+    ``eps``, up to 5 cm beyond its radius and half a hand-size from its centroid): recovers a lever's arm or a
+    dial's face lying along the body, which neither DoN nor the footprint fill reach. None when it adds (almost)
+    nothing."""
+    c = kpts[grown].mean(axis=0)
+    r = float(np.linalg.norm(kpts[grown] - c, axis=1).max())
+    near = np.asarray(tree.query_ball_point(c, min(cfg.max_extent / 2, r + 0.05)), dtype=np.int64)
+    raised = near[(kpts[near] - surface) @ normal > cfg.fill_height]
+    cand = np.union1d(grown, raised)
+    if cand.size <= grown.size * 1.1:
         return None
-    ext = principal_extent(kpts[grown])
-    if ext < cfg.min_extent or ext > cfg.max_extent:
-        return None
-    return scale, grown, body_n, surface
+    pairs = cKDTree(kpts[cand]).query_pairs(eps, output_type="ndarray")
+    graph = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(cand.size, cand.size))
+    _, comp = connected_components(graph, directed=False)
+    keep = np.isin(comp, np.unique(comp[np.searchsorted(cand, grown)]))
+    out = cand[keep]
+    return out if out.size > grown.size * 1.1 else None
 
 
 def _complete(
