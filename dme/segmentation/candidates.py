@@ -88,6 +88,8 @@ class SegmentationConfig:
     min_extent: float = 0.015
     max_extent: float = 0.25  # "too big for a hand"
     fill: bool = True
+    nested: bool = True  # also parts standing on a raised body element (a toggle on its switch plate)
+    nested_min_extent: float = 0.04
     region_grow: bool = True  # also keep each candidate grown over the connected raised points (step 6)
     merge_pass: bool = True  # re-cluster the completed clusters together (see the module docstring, step 6)
     fill_margin: float = 0.025
@@ -337,6 +339,9 @@ def generate_candidates(
                     and cfg.min_extent <= principal_extent(kpts[v]) <= cfg.max_extent
                 ):
                     extra.append((si, v, body_n, surface))
+            if cfg.nested:
+                for si, grown, _, _ in completed:
+                    extra += _nested(kpts, normals[cfg.scales[si].radius_small], grown, origin, eps[si], cfg, si)
             completed = _deduplicate(completed + extra, cfg.dedup_iou)
     with _timed(t, "frames"):
         candidates = []
@@ -390,6 +395,35 @@ def _grow(
         ext = principal_extent(kpts[v])
         if cfg.min_extent <= ext <= cfg.max_extent:
             out.append((scale, v, body_n, surface))
+    return out
+
+
+def _nested(
+    kpts: np.ndarray,
+    normals_small: np.ndarray,
+    grown: np.ndarray,
+    origin: np.ndarray,
+    eps: float,
+    cfg: SegmentationConfig,
+    scale: int,
+) -> list[_Item]:
+    """Parts standing on a raised body element (a toggle on a switch plate): the candidate's own dominant face
+    taken as the body surface, and the clusters of its points standing above that face as candidates."""
+    pts = kpts[grown]
+    if grown.size < 3 * cfg.min_cluster_points or principal_extent(pts) < cfg.nested_min_extent:
+        return []
+    c = pts.mean(axis=0)
+    n, face = _body_surface(normals_small, grown, origin - c)
+    if face.size < 0.3 * grown.size:
+        return []
+    base = float(np.median((kpts[face] - c) @ n))
+    raised = grown[(pts - c) @ n - base > 2 * cfg.fill_height]
+    if not cfg.min_cluster_points <= raised.size <= 0.8 * grown.size:
+        return []
+    out: list[_Item] = []
+    for sub in _euclidean_clusters(kpts, raised, eps, cfg):
+        if cfg.min_extent <= principal_extent(kpts[sub]) <= cfg.max_extent:
+            out.append((scale, sub, n, c + base * n))
     return out
 
 
