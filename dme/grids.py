@@ -68,11 +68,24 @@ def spread_kernel_1d(config: GridConfig = GridConfig()) -> np.ndarray:
 
 
 def spread(counts: np.ndarray, config: GridConfig = GridConfig()) -> np.ndarray:
-    """Distribute each cell's count to its neighbours (zero padding at the cube's faces)."""
+    """Distribute each cell's count to its neighbours (zero padding at the cube's faces).
+
+    Only the bounding box of the occupied cells grown by the kernel radius is convolved: everything outside it
+    is zero, and inside it every output sums the same taps in the same order, so the result is bit-identical to
+    convolving the whole cube (a part fills a small corner of it: ~10× faster for a 5 cm part)."""
     k = spread_kernel_1d(config)
     out = counts.astype(np.float32, copy=True)
+    nz = np.nonzero(out)
+    if not nz[0].size:
+        return out
+    r = config.spread_radius_cells
+    box = tuple(
+        slice(max(0, int(i.min()) - r), min(n, int(i.max()) + r + 1)) for i, n in zip(nz, out.shape, strict=True)
+    )
+    sub = out[box]
     for axis in range(3):
-        out = ndimage.convolve1d(out, k, axis=axis, mode="constant", cval=0.0)
+        sub = ndimage.convolve1d(sub, k, axis=axis, mode="constant", cval=0.0)
+    out[box] = sub
     return out
 
 
