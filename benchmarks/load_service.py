@@ -75,6 +75,14 @@ async def run_load(
     }
 
 
+def server_cpu_seconds(url: str) -> float:
+    """The server process's CPU seconds (its /metrics ``process_cpu_seconds_total``)."""
+    for line in httpx.get(url + "/metrics").text.splitlines():
+        if line.startswith("process_cpu_seconds_total"):
+            return float(line.split()[-1])
+    return float("nan")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--url", default=None, help="a running service (default: start one on --artifact)")
@@ -108,11 +116,13 @@ def main() -> None:
         for path, pts, params, secs in runs:
             body = np.ascontiguousarray(pts, "<f4").tobytes()
             asyncio.run(run_load(url, path, body, params, min(4, args.concurrency), 2.0, args.timeout))  # warm-up
+            cpu0 = server_cpu_seconds(url)
             res = asyncio.run(run_load(url, path, body, params, args.concurrency, secs, args.timeout))
+            cpu_ms = (server_cpu_seconds(url) - cpu0) / max(1, res["requests"] + res["errors"]) * 1000
             print(
                 f"{path:<16} {len(pts):>7} pts  {res['requests']:>6} ok in {res['elapsed_s']:.1f} s  "
                 f"{res['rps']:8.1f} req/s  p50 {res['p50_ms']:8.1f} ms  p99 {res['p99_ms']:8.1f} ms  "
-                f"errors {res['errors']} {res['error_kinds'] or ''}"
+                f"errors {res['errors']} {res['error_kinds'] or ''}  server CPU {cpu_ms:.1f} ms/request"
             )
         m = httpx.get(url + "/metrics").text
         stage = [

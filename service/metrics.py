@@ -6,7 +6,7 @@ container (the default here: one worker, threads pinned).
 
 from __future__ import annotations
 
-from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, ProcessCollector, generate_latest
 
 LATENCY_BUCKETS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 BATCH_BUCKETS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
@@ -37,6 +37,7 @@ class Metrics:
         )
         self.library_size = Gauge("dme_library_size", "Trajectories in the served index", registry=self.registry)
         self.reloads = Counter("dme_reloads", "Artifact reloads by outcome", ["outcome"], registry=self.registry)
+        ProcessCollector(registry=self.registry)  # process_cpu_seconds_total, resident memory, open fds
 
     def observe_stages(self, timings_ms: dict[str, float]) -> None:
         for stage, ms in timings_ms.items():
