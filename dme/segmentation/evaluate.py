@@ -67,6 +67,26 @@ def _split_rows(
     rng = np.random.default_rng(seed)
     db = build_segment_database(ds, train, rank_config, segmentations=segs, progress=progress)
     rows: list[dict[str, Any]] = []
+    pointed_of: dict[int, np.ndarray | None] = {}  # simulated pointing (identical parts only)
+    identical: dict[int, bool] = {}
+    for oid in sorted(held_out):
+        if oid not in segs:
+            continue
+        scene = segs[oid].scene
+        for p in ds.pairs_of_objects({oid}):
+            k = part_index(scene, p)
+            same = [
+                q
+                for q in ds.pairs_of_objects({oid})
+                if q.part_name != p.part_name and q.part is not None and p.part is not None
+                and q.part.category == p.part.category
+            ]  # fmt: skip
+            identical[p.pair_id] = bool(same)
+            pointed_of[p.pair_id] = None
+            if pointing_sigma is not None and same and k >= 0:  # the user points at the part (paper: identical parts)
+                pointed_of[p.pair_id] = scene.points[scene.labels == k].mean(axis=0) + rng.normal(
+                    0.0, pointing_sigma, 3
+                )
     step_ok: dict[int, bool] = {}
     for m in ds.manuals:  # manual-level choice: one candidate per step
         if m.object_id not in held_out or m.object_id not in segs:
@@ -74,7 +94,12 @@ def _split_rows(
         ss = segs[m.object_id]
         steps = [ds.pair_by_id[s] for s in m.steps]
         chosen = choose_parts_for_manual(
-            ss.scene.points, ss.candidates, [p.instruction.tokens for p in steps], db, ss.scene.sensor_origin
+            ss.scene.points,
+            ss.candidates,
+            [p.instruction.tokens for p in steps],
+            db,
+            ss.scene.sensor_origin,
+            [pointed_of.get(p.pair_id) for p in steps],
         )
         for p, (c, _) in zip(steps, chosen, strict=True):
             k = part_index(ss.scene, p)
@@ -95,16 +120,8 @@ def _split_rows(
             _best_c, best_iou = ss.best_for_part(k)
             row["best_iou"] = best_iou
             row["segmentation"] = best_iou >= 0.5
-            pointed = None
-            same = [
-                q
-                for q in ds.pairs_of_objects({oid})
-                if q.part_name != p.part_name and q.part is not None and p.part is not None
-                and q.part.category == p.part.category
-            ]  # fmt: skip
-            row["identical_parts"] = bool(same)
-            if pointing_sigma is not None and same:  # the user points at the part (paper: for identical parts)
-                pointed = scene.points[scene.labels == k].mean(axis=0) + rng.normal(0.0, pointing_sigma, 3)
+            pointed = pointed_of.get(p.pair_id)
+            row["identical_parts"] = identical.get(p.pair_id, False)
             if ss.candidates:
                 terms = score_candidates(
                     scene.points, ss.candidates, p.instruction.tokens, db, scene.sensor_origin, pointed, grids, feats
