@@ -45,7 +45,25 @@ class MultipleSegmentations:
     origin: dict[int, int]  # extra pair id → original pair id
     candidate_points: list[np.ndarray]  # part-frame points of every candidate of the training scenes
     candidate_objects: list[str]  # the object of each entry of candidate_points
+    candidate_frames: list[np.ndarray] = field(default_factory=list)  # T_scene_cand of each entry (scene context)
     ious: dict[int, float] = field(default_factory=dict)  # extra pair id → IoU of its candidate with the part
+
+    def pretraining_grids(self, ds: Dataset, with_scene: bool = True) -> np.ndarray:
+        """(n, 2000) compact grids of every candidate (``dme.grids.compact_grids``), with the scene's points and
+        the sensor in the candidate's frame as context when ``with_scene`` — inputs for SDA pre-training."""
+        from dme.grids import compact_grids, to_part_frame
+
+        out = np.zeros((len(self.candidate_points), 2000), np.float32)
+        for i, (pts, oid, T) in enumerate(
+            zip(self.candidate_points, self.candidate_objects, self.candidate_frames, strict=True)
+        ):
+            scene = ds.scenes.get(oid) if with_scene else None
+            if scene is None:
+                out[i] = compact_grids(pts)
+            else:
+                origin = to_part_frame(scene.sensor_origin[None], T)[0]
+                out[i] = compact_grids(pts, to_part_frame(scene.points, T), origin)
+        return out
 
 
 def multiple_segmentations(
@@ -87,12 +105,14 @@ def multiple_segmentations(
         next_id += 1
     points: list[np.ndarray] = []
     owners: list[str] = []
+    frames: list[np.ndarray] = []
     for oid in objs:
         if oid in segs:
             for cand in segs[oid].candidates:
                 points.append(cand.part_points())
                 owners.append(oid)
-    return MultipleSegmentations(extra_pairs, extra_demos, origin, points, owners, ious)
+                frames.append(cand.frame)
+    return MultipleSegmentations(extra_pairs, extra_demos, origin, points, owners, frames, ious)
 
 
 def with_multiple_segmentations(ds: Dataset, ms: MultipleSegmentations) -> Dataset:

@@ -60,7 +60,9 @@ def test_second_segmentation_and_reexpressed_demos(toy_dataset: Dataset) -> None
         # the candidate frame is close to the labelled one (same convention)
         assert np.linalg.norm(extra.part.frame[:3, 3] - orig.part.frame[:3, 3]) < 0.02
         assert extra.part.frame[:3, 2] @ orig.part.frame[:3, 2] > 0.95
-    assert len(ms.candidate_points) == len(ms.candidate_objects) > 4
+    assert len(ms.candidate_points) == len(ms.candidate_objects) == len(ms.candidate_frames) > 4
+    grids = ms.pretraining_grids(ds)
+    assert grids.shape == (len(ms.candidate_points), 2000) and np.all(grids.max(axis=1) > 0)
     aug = with_multiple_segmentations(ds, ms)
     assert len(aug.pairs) == 8 and aug.extras["multiple_segmentations"] == ms.origin
     expert = [d.expert for d in aug.demos]
