@@ -27,6 +27,7 @@ import time
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -268,3 +269,59 @@ def model_predictor(model: Any, ds: Dataset, train_objects: Iterable[str]) -> Pr
         return trajs[int(np.argmax(emb_t @ z[0]))]
 
     return predict
+
+
+def fold_predictors(ds: Dataset, folds: Sequence[int], seed: int = 0, method: str = "dme") -> Predict:
+    """One DME model per fold, trained on that fold's training side (as in Table I), dispatched by object."""
+    from dme.evaluation.protocol import ProtocolConfig, make_splits
+    from dme.model.checkpoint import LoadedModel
+    from dme.model.method import make_method
+
+    by_object: dict[str, Predict] = {}
+    for split in make_splits(ds, ProtocolConfig(seed=seed, folds=tuple(folds))):
+        m = make_method(method, seed=seed)
+        m.fit(split)
+        t = m.trained
+        assert t is not None
+        loaded = LoadedModel(network=t.network, config=t.config, vocab=t.vocab, norm=t.norm, meta={}, path=Path("."))
+        predict = model_predictor(loaded, ds, split.train_objects)
+        by_object.update(dict.fromkeys(split.test_objects, predict))
+    return lambda pair, part: by_object[pair.object_id](pair, part)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``dme evaluate-segmentation``: Table II on the synthetic scenes, 5-fold by object.
+
+    dme evaluate-segmentation                                  # segmentation + ranking success
+    dme evaluate-segmentation --pointing-sigma 0.03            # with the simulated pointed 3D point
+    dme evaluate-segmentation --end-to-end --fold 1            # + trajectory accuracy (trains a DME model per fold)
+    """
+    import argparse
+    import json
+    import sys
+
+    from dme.cli import _add_dataset_args, dataset_from_args
+
+    p = argparse.ArgumentParser(
+        prog="dme evaluate-segmentation", description=main.__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    _add_dataset_args(p)
+    p.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
+    p.add_argument("--pointing-sigma", type=float, default=None, help="simulate pointing for identical parts (m)")
+    p.add_argument("--end-to-end", action="store_true", help="also trajectory accuracy with a DME model per fold")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="JSON report path (default runs/segmentation-DATASET.json)")
+    args = p.parse_args(argv)
+    ds = dataset_from_args(args)
+    if not ds.scenes:
+        print(f"dataset {ds.name!r} has no labelled scenes; Table II needs the synthetic set", file=sys.stderr)
+        return 2
+    folds = args.fold or ds.fold_numbers
+    predict = fold_predictors(ds, folds, args.seed) if args.end_to_end else None
+    report = segmentation_report(ds, folds=folds, predict=predict, pointing_sigma=args.pointing_sigma)
+    print(report_markdown(report))
+    out = Path(args.out or f"runs/segmentation-{ds.name}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=1, default=str))
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
