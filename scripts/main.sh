@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The README's main job on the embedded default (no data to download, no GPU); sets itself up.
-#   bash scripts/main.sh
+# The README's main job on the embedded default (no data to download, no GPU); sets itself up:
+#   synthetic data → trained DME model → FAISS index artifact (each step only if missing) → the REST service.
+#   bash scripts/main.sh            # serves http://0.0.0.0:8000 (DME_HOST / DME_PORT override)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export DME_CACHE_DIR=${DME_CACHE_DIR:-$PWD/.cache/dme}
-exec .venv/bin/dme evaluate --dataset synthetic --method all-baselines --out runs/evaluate-synthetic
+exec bash scripts/serve_default.sh "$@"
