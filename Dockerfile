@@ -48,7 +48,7 @@ RUN set -e; mkdir -p artifacts runs; \
     bash scripts/serve_default.sh --build-only; \
     rm -rf runs; \
     useradd --system --uid 10001 --no-create-home --home-dir /app dme; \
-    chown -R dme:dme /app/artifacts
+    chmod -R a+rX,go-w /app/artifacts  # root-owned: the service user can read, never write, the artifact
 
 USER dme
 ENV DME_ARTIFACT=/app/artifacts/default DME_HOST=0.0.0.0 DME_PORT=8000
