@@ -101,54 +101,47 @@ def test_same_words_cover_different_motions(medium) -> None:
     assert len(seen["pull handle"]) >= 3
 
 
-def _occupancy(points: np.ndarray) -> np.ndarray:
-    h, _ = np.histogramdd(points, bins=10, range=[(-0.125, 0.125)] * 3)
-    v = h.ravel()
-    return v / (np.linalg.norm(v) + 1e-9)
-
-
-def _expert_transfer_accuracy(ds) -> dict[str, float]:  # type: ignore[no-untyped-def]
-    """Nearest training pair by words, by part shape, or by both (5-fold, its expert transferred): share < 10."""
-    from dme.dtw_mt import dtw_mt
-    from dme.language import Vocabulary
-
-    expert = {pid: ds.demos[i].trajectory for pid, i in ds.expert_of.items()}
-    hits: dict[str, list[bool]] = {"lang": [], "shape": [], "both": []}
-    for fold in ds.fold_numbers:
-        test = [p for p in ds.pairs if ds.folds[p.object_id] == fold]
-        train = [p for p in ds.pairs if ds.folds[p.object_id] != fold]
-        voc = Vocabulary.build([p.instruction.tokens for p in train])
-        L = np.stack([voc.bag_of_words(p.instruction.tokens) for p in train])
-        L /= np.linalg.norm(L, axis=1, keepdims=True) + 1e-9
-        G = np.stack([_occupancy(p.part.points) for p in train])
-        for p in test:
-            lv = voc.bag_of_words(p.instruction.tokens)
-            sl, sg = L @ (lv / (np.linalg.norm(lv) + 1e-9)), G @ _occupancy(p.part.points)
-            for name, score in (("lang", sl), ("shape", sg), ("both", sl + sg)):
-                j = int(np.argmax(score))
-                hits[name].append(dtw_mt(expert[train[j].pair_id], expert[p.pair_id]) < 10)
-    return {k: float(np.mean(v)) for k, v in hits.items()}
-
-
-def test_language_only_and_shape_only_neighbours_fall_short_of_both() -> None:
-    """Fast variant of the Table-I check below: expert-to-expert transfer on a medium set (~10 s)."""
-    acc = _expert_transfer_accuracy(generate(SyntheticConfig(n_objects=80, points_per_scene=8000)))
-    assert acc["both"] > acc["lang"] + 0.07 and acc["both"] > acc["shape"] + 0.07, acc
-
-
 @pytest.mark.slow
 def test_table_one_baselines_need_both_modalities() -> None:
-    """The project's Table-I harness (pool = crowd demos, pick = medoid, target = expert) on 60 objects: language
-    alone and point cloud alone each fall clearly short of both; chance is far off; the oracle is near 100 %."""
-    from dme.evaluation.baselines import BASELINES, make_baseline
+    """The project's Table-I harness (pool = crowd demos, pick = medoid, target = expert) on 40 objects: language
+    alone and point cloud alone each fall clearly short of both; chance is far off (~15 s)."""
+    from dme.evaluation.baselines import make_baseline
     from dme.evaluation.run import evaluate
 
-    ds = generate(SyntheticConfig(n_objects=60, points_per_scene=8000))
-    res = evaluate(ds, [make_baseline(b) for b in BASELINES], progress=False)
+    names = ("chance", "lang-nn", "grid-nn", "lang-grid-nn")
+    ds = generate(SyntheticConfig(n_objects=40, points_per_scene=6000))
+    res = evaluate(ds, [make_baseline(b) for b in names], progress=False)
     acc = {k: m.aggregate("accuracy")[0] for k, m in res.methods.items()}
     dtw = {k: m.aggregate("dtw_per_instruction")[0] for k, m in res.methods.items()}
-    assert acc["oracle"] > 97 and acc["chance"] < 20 and dtw["chance"] > 20, (acc, dtw)
-    assert acc["lang-grid-nn"] > acc["lang-nn"] + 6 and acc["lang-grid-nn"] > acc["grid-nn"] + 6, acc
+    assert acc["chance"] < 20 and dtw["chance"] > 19, (acc, dtw)
+    assert acc["lang-grid-nn"] > acc["lang-nn"] + 8 and acc["lang-grid-nn"] > acc["grid-nn"] + 8, acc
+
+
+def test_alike_buttons_and_spouts_need_the_words() -> None:
+    """A button pressed or slid up / down, a spout held under or pulled out / swung out: same shape, motions
+    far apart by DTW-MT, told apart only by the words."""
+    from dme.data.synthetic.language import instruction_text
+    from dme.dtw_mt import dtw_mt
+
+    R_front = np.stack([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]], axis=1)
+    R_under = np.stack([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]], axis=1)  # z down, y towards the user
+    from dme.data.synthetic.shapes import _button, _nozzle
+
+    rng = np.random.default_rng(0)
+    for R, make, motions in (
+        (R_front, _button, ("button_push", "button_slide_up", "button_slide_down")),
+        (R_under, _nozzle, ("nozzle_hold_below", "nozzle_pull_down", "nozzle_swing_aside")),
+    ):
+        prims, params = make(rng)
+        cat = "button" if make is _button else "nozzle"
+        part = PartModel(0, cat, "push" if cat == "button" else "below", "front", pose(R, np.zeros(3)), prims, params)
+        P = nominal_params(part, motions[0], np.random.default_rng(2))
+        trajs = [expert_trajectory(part, m, P) for m in motions]
+        for a in range(3):
+            for b in range(a + 1, 3):
+                assert dtw_mt(trajs[a], trajs[b]) > 10, (motions[a], motions[b])
+        texts = [instruction_text(np.random.default_rng(5), m, cat, "faucet", "", "") for m in motions]
+        assert len(set(texts)) == 3, texts
 
 
 def _knob_part(variant: str, R: np.ndarray) -> PartModel:

@@ -1,7 +1,7 @@
 """The embedded default dataset: a deterministic, Robobarista-like synthetic generator.
 
     from dme.data.synthetic import SyntheticConfig, generate
-    ds = generate(SyntheticConfig())                      # 115 objects, 243 pairs, 1,209 crowd demos (seed 0)
+    ds = generate(SyntheticConfig())                      # 115 objects, 237 pairs, 1,179 crowd demos (seed 0)
     ds = generate(SyntheticConfig(n_objects=15, points_per_scene=8000))   # small, for tests
     python -m dme.data.synthetic --n-objects 115          # summary, timing and DTW-MT statistics
 
@@ -15,8 +15,9 @@ shape and orientation ("Turn the knob": the bar's angle decides the grasp roll a
 "Move the lever": raised levers go down, lowered ones come up; "Pull the handle to open the door": a vertical
 handle swings the door sideways, a horizontal one drops it), and alike shapes need different motions that only
 the words tell (clockwise / counter-clockwise, push knob / turn knob, a lever resting in the middle, rocker
-switches, lid handles lifted or pressed). ``python -m dme.data.synthetic --baselines`` shows the gap quickly;
-the Table-I harness is ``dme evaluate --dataset synthetic --method all-baselines``.
+switches, lid handles lifted or pressed, a button pressed or a slide switch slid up / down, a spout that a cup
+is held under, a sprayer pulled out or a swivel spout swung aside). ``python -m dme.data.synthetic --baselines``
+shows the gap quickly; the Table-I harness is ``dme evaluate --dataset synthetic --method all-baselines``.
 
 Frames
 ------

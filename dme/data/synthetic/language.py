@@ -8,7 +8,8 @@ lowered one comes up, a toggle flips to its other side, a vertical door handle s
 horizontal one drops it, a spout is held under), the words often leave the direction out (``GENERIC``: "Turn
 the knob", "Move the lever", "Flip the switch", "Pull the handle to open the door"); where the shape does not
 tell (round and upright / level bar knobs, dials, levers resting in the middle, rocker switches, lid handles
-lifted or pressed, push bars pushed or pulled, round push knobs), only the words do.
+lifted or pressed, push bars pushed or pulled, round push knobs, buttons pressed or slid up / down, spouts held
+under, pulled out or swung aside), only the words do.
 
     python -c "from dme.data.synthetic.language import TEMPLATES; print(len(TEMPLATES))"
 """
@@ -50,6 +51,16 @@ TEMPLATES: dict[str, list[str]] = {
         "{Press} {appl}{pos}{noun}{purpose}.",
         "Press down on the {pos}{noun}{purpose}.",
         "Push in the {pos}{noun}{purpose}.",
+    ],
+    "button_slide_up": [
+        "Slide the {pos}{noun} up{purpose}.",
+        "Slide the {pos}{noun} up.",
+        "Slide {appl}{pos}{noun} up{purpose}.",
+    ],
+    "button_slide_down": [
+        "Slide the {pos}{noun} down{purpose}.",
+        "Slide the {pos}{noun} down.",
+        "Slide {appl}{pos}{noun} down{purpose}.",
     ],
     "lever_push_down": [
         "{PushDown} the {pos}{noun}{purpose}.",
@@ -122,6 +133,16 @@ TEMPLATES: dict[str, list[str]] = {
         "Hold your hand under the {pos}{noun}.",
         "Hold the {vessel} {below} the {pos}{noun}.",
     ],
+    "nozzle_pull_down": [
+        "Pull the {pos}{noun} down{purpose}.",
+        "Pull out the {pos}{noun}{purpose}.",
+        "Grab the {pos}{noun} and pull it down.",
+    ],
+    "nozzle_swing_aside": [
+        "Swing the {pos}{noun} out to the side{purpose}.",
+        "Swing the {pos}{noun} aside{purpose}.",
+        "Swivel the {pos}{noun} out of the way{purpose}.",
+    ],
     "switch_flip_up": [
         "Flip the {pos}{noun} up{purpose}.",
         "Flip the {pos}{noun} upward to turn it on.",
@@ -181,10 +202,9 @@ GENERIC: dict[str, list[str]] = {
         "{Press} the {pos}{noun}{purpose}.",
         "{Press} {appl}{pos}{noun}{purpose}.",
         "Push the {pos}{noun}{purpose}.",
-        "Use the {pos}{noun}{purpose}.",
     ],
 }
-GENERIC_RATE = 0.6
+GENERIC_RATE = 0.8
 PURPOSE_RATE = 0.3  # share of instructions saying what for ("to brew espresso"): filler the words must see past
 
 VERBS = {

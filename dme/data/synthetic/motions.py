@@ -34,6 +34,8 @@ MOTIONS = (
     "dial_rotate_cw",
     "dial_rotate_ccw",
     "button_push",
+    "button_slide_up",
+    "button_slide_down",
     "lever_push_down",
     "lever_pull_up",
     "lever_lift_up",
@@ -48,12 +50,16 @@ MOTIONS = (
     "bar_pull",
     "nozzle_hold_below",
     "nozzle_hold_front",
+    "nozzle_pull_down",
+    "nozzle_swing_aside",
     "switch_flip_up",
     "switch_flip_down",
 )
 REVERSE = {
     "knob_rotate_cw": "knob_rotate_ccw",
     "knob_rotate_ccw": "knob_rotate_cw",
+    "button_slide_up": "button_slide_down",
+    "button_slide_down": "button_slide_up",
     "dial_rotate_cw": "dial_rotate_ccw",
     "dial_rotate_ccw": "dial_rotate_cw",
     "lever_push_down": "lever_pull_up",
@@ -70,6 +76,10 @@ REVERSE = {
 }
 
 
+BUTTON_P = (0.5, 0.25, 0.25)  # press / slide up / slide down (away from / towards the user on a top face)
+NOZZLE_P = (0.5, 0.25, 0.25)  # hold a cup under / pull the sprayer out / swing the spout aside
+
+
 def motion_of(part: PartModel, rng: np.random.Generator) -> str:
     """The ground-truth motion label of a part (direction drawn where the shape allows both)."""
     c, v = part.category, part.variant
@@ -79,8 +89,8 @@ def motion_of(part: PartModel, rng: np.random.Generator) -> str:
         return ("knob_rotate_cw", "knob_rotate_ccw", "button_push")[int(rng.integers(3))]
     if c in ("knob", "dial"):
         return f"{c}_rotate_{'cw' if rng.random() < 0.5 else 'ccw'}"
-    if c == "button":
-        return "button_push"
+    if c == "button":  # a small square or round cap may be a slide switch: only the words tell
+        return ("button_push", "button_slide_up", "button_slide_down")[int(rng.choice(3, p=BUTTON_P))]
     if c == "slider":
         return "lever_slide_down"
     if c == "lever":
@@ -99,8 +109,10 @@ def motion_of(part: PartModel, rng: np.random.Generator) -> str:
         )
     if c == "bar":
         return "bar_push" if v == "push" else "bar_pull"
-    if c == "nozzle":
-        return "nozzle_hold_below" if v == "below" else "nozzle_hold_front"
+    if c == "nozzle":  # a spout may be a pull-out sprayer or a swivel spout: only the words tell
+        if v != "below":
+            return "nozzle_hold_front"
+        return ("nozzle_hold_below", "nozzle_pull_down", "nozzle_swing_aside")[int(rng.choice(3, p=NOZZLE_P))]
     if c == "switch":
         return "switch_flip_down" if v.endswith("_up") else "switch_flip_up"
     raise ValueError(c)
@@ -160,12 +172,27 @@ def _arc(
     return p, R
 
 
+CATEGORY_APPROACH = {  # (extra tilt, azimuth of the tilt about the face normal), degrees
+    "knob": (10.0, 0.0),
+    "dial": (8.0, 0.0),
+    "button": (-8.0, 0.0),
+    "handle": (20.0, 180.0),
+    "bar": (15.0, 180.0),
+    "switch": (12.0, 90.0),
+}
+
+
 def nominal_params(part: PartModel, motion: str, rng: np.random.Generator) -> dict[str, float]:
     mount_tilt = {"front": 12.0, "top": 25.0, "left": 15.0, "right": 15.0, "under": 0.0}[part.mount]
+    # how people come at a part type: knobs and dials from above the face, handles and bars from below (a hand
+    # reaching under a grip), switches from the side, buttons nearly straight on
+    cat_tilt, cat_az = CATEGORY_APPROACH.get(part.category, (0.0, 0.0))
+    if part.mount in ("top", "under"):  # on a horizontal face everyone comes from the user's side
+        cat_az = 0.0
     return {
-        "tilt_az": np.radians(rng.normal(0, 8)),
+        "tilt_az": np.radians(cat_az + rng.normal(0, 8)),
         "D": rng.uniform(0.10, 0.22),
-        "tilt": np.radians(mount_tilt + rng.uniform(-3, 10)),
+        "tilt": np.radians(mount_tilt + cat_tilt + rng.uniform(-3, 10)),
         "roll": np.radians(rng.normal(0, 6)),
         "theta": np.radians(rng.uniform(80, 110)),
         "psi": np.radians(rng.uniform(35, 60)),
@@ -176,6 +203,7 @@ def nominal_params(part: PartModel, motion: str, rng: np.random.Generator) -> di
         "hold_n": float(rng.integers(2, 4)),
         "arc_n": float(rng.integers(2, 4)),
         "retreat": rng.uniform(0.06, 0.12),
+        "slide_tilt": np.radians(rng.uniform(40, 55)),
     }
 
 
@@ -186,6 +214,7 @@ def perturb(P: dict[str, float], rng: np.random.Generator, scale: float = 1.0) -
     Q["tilt"] = P["tilt"] + np.radians(rng.normal(0, 7 * scale))
     Q["tilt_az"] = P["tilt_az"] + np.radians(rng.normal(0, 10 * scale))
     Q["roll"] = P["roll"] + np.radians(rng.normal(0, 8 * scale))
+    Q["slide_tilt"] = P["slide_tilt"] + np.radians(rng.normal(0, 7 * scale))
     Q["hold_n"] = float(np.clip(P["hold_n"] + rng.integers(-1, 2), 1, 4))
     Q["arc_n"] = float(np.clip(P["arc_n"] + rng.integers(-1, 2), 1, 4))
     return Q
@@ -234,6 +263,49 @@ def _press(part: PartModel, P: dict[str, float], top_z: float, depth: float, hol
     if hold:
         keys += [(CLOSED, p + a * depth, R)] * int(P["hold_n"] - 1)
     keys += [(CLOSED, p, R), (CLOSED, p - a * P["retreat"], R)]
+    return keys
+
+
+def _slide(part: PartModel, P: dict[str, float], s_dir: np.ndarray) -> list[Key]:
+    """Slide a switch cap sideways with the closed fingertips, the approach tilted into the push direction."""
+    top = np.array([0, 0, part.params.get("length", 0.01)])
+    z = np.array([0.0, 0, 1])
+    s = _unit(_perp(s_dir, z))
+    a = _unit(-z * np.cos(P["slide_tilt"]) + s * np.sin(P["slide_tilt"]))
+    R = _roll(tool(a, np.cross(s, z)), P["roll"])
+    c = top - s * (part.params.get("r", 0.012) + 0.004)
+    travel = P["stroke"] * 0.8
+    keys: list[Key] = [(CLOSED, c - a * P["D"], R), (CLOSED, c - a * 0.03, R), (CLOSED, c, R)]
+    for f in np.linspace(0, 1, int(P["arc_n"]) + 1)[1:]:
+        keys.append((CLOSED, c + s * travel * f, R))
+    keys.append((CLOSED, c + s * travel - a * P["retreat"], R))
+    return keys
+
+
+def _spout_grasp(part: PartModel, P: dict[str, float], swing: bool) -> list[Key]:
+    """Grasp a spout and pull it out along its axis (a pull-out sprayer, grasped from the user's side) or swing
+    it aside about its root (a swivel spout, a steam wand, grasped from the user's right and pushed left)."""
+    L = part.params["length"]
+    z = np.array([0.0, 0, 1])
+    user = _perp(part.user, z)
+    user = _unit(user if np.linalg.norm(user) > 0.5 else _perp(-part.down, z))  # a spout facing the user: from below
+    side = _unit(np.cross(z, user))  # the user's right on an under-mounted spout
+    g = np.array([0, 0, L * 0.7])
+    a = _unit((-side if swing else -user) + np.array([0, 0, 0.25]))
+    R0 = _roll(tool(a, user if swing else side), P["roll"])
+    keys: list[Key] = [(OPEN, g - a * P["D"], R0), (OPEN, g - a * 0.04, R0), (OPEN, g, R0), (CLOSED, g, R0)]
+    if swing:
+        ang = P["psi"] * 1.4
+        if (axis_angle(user, ang) @ g) @ a < 0:
+            ang = -ang  # push the tip away from the hand
+        p, R = _arc(keys, CLOSED, g, R0, np.zeros(3), user, ang, int(P["arc_n"]) + 1)
+    else:
+        p, R = g, R0
+        for f in np.linspace(0, 1, int(P["arc_n"]) + 1)[1:]:
+            p = g + z * P["stroke"] * 2.2 * f
+            keys.append((CLOSED, p, R))
+        keys += [(CLOSED, p, R)] * int(P["hold_n"] - 1)
+    keys += [(OPEN, p, R), (OPEN, p - R[:, 0] * P["retreat"], R)]
     return keys
 
 
@@ -369,6 +441,8 @@ def keyframes(part: PartModel, motion: str, P: dict[str, float], rng: np.random.
         "dial_rotate_cw": lambda: _dial(part, P, -1.0),
         "dial_rotate_ccw": lambda: _dial(part, P, 1.0),
         "button_push": lambda: _press(part, P, prm.get("length", 0.01), P["depth"]),
+        "button_slide_up": lambda: _slide(part, P, -part.down if abs(part.down[2]) < 0.9 else -part.user),
+        "button_slide_down": lambda: _slide(part, P, part.down if abs(part.down[2]) < 0.9 else part.user),
         "lever_push_down": lambda: _lever(part, P, part.down, False),
         "lever_pull_up": lambda: _lever(part, P, -part.down, True),
         "lever_lift_up": lambda: _lever(part, P, -part.down, True),
@@ -383,6 +457,8 @@ def keyframes(part: PartModel, motion: str, P: dict[str, float], rng: np.random.
         "bar_pull": lambda: _bar_pull(part, P),
         "nozzle_hold_below": lambda: _hold(part, P, True, rng),
         "nozzle_hold_front": lambda: _hold(part, P, False, rng),
+        "nozzle_pull_down": lambda: _spout_grasp(part, P, False),
+        "nozzle_swing_aside": lambda: _spout_grasp(part, P, True),
         "switch_flip_up": lambda: _switch(part, P, True),
         "switch_flip_down": lambda: _switch(part, P, False),
     }
@@ -404,7 +480,7 @@ def _needed_params(part: PartModel, motion: str) -> bool:
     fam = motion.split("_")[0]
     if motion == "lever_slide_down":
         return "out" in part.params
-    if motion in ("handle_press_down", "bar_push", "button_push"):
+    if motion in ("handle_press_down", "bar_push", "button_push", "button_slide_up", "button_slide_down"):
         return True
     if motion.startswith("handle"):
         return "standoff" in part.params and part.category == "handle"

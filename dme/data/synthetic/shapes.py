@@ -100,7 +100,7 @@ def box_faces(center: np.ndarray, half: np.ndarray, margin: float = 0.02) -> dic
 
 
 def _knob(rng: np.random.Generator, variant: str) -> tuple[list[Primitive], dict[str, float]]:
-    r = rng.uniform(0.014, 0.028)
+    r = rng.uniform(0.014, 0.028) if variant == "round" else rng.uniform(0.022, 0.034)  # bars: stove / tap size
     if variant == "round":
         length = rng.uniform(0.015, 0.03)
         prims = [cylinder([0, 0, 0], [0, 0, 1], r, length, 0)]
@@ -110,7 +110,7 @@ def _knob(rng: np.random.Generator, variant: str) -> tuple[list[Primitive], dict
     base = rng.uniform(0.006, 0.012)
     bar_h = rng.uniform(0.015, 0.028)
     base_ang = {"bar_h": 0.0, "bar_v": np.pi / 2, "bar_cw": np.pi / 4, "bar_ccw": -np.pi / 4}[variant]
-    ang = base_ang + rng.normal(0, np.radians(6))
+    ang = base_ang + rng.normal(0, np.radians(3))
     Rb = rot_z(ang)
     prims = [
         cylinder([0, 0, 0], [0, 0, 1], r, base, 0),
@@ -373,7 +373,7 @@ for _spec in KINDS.values():
     _spec["slots"] = [(c, v, m, w * SLOT_WEIGHT.get(c, 1.0)) for c, v, m, w in _spec["slots"]]
 
 _PARTS_PER_OBJECT = (1, 2, 3, 4)
-_PARTS_P = (0.24, 0.36, 0.24, 0.16)
+_PARTS_P = (0.21, 0.36, 0.25, 0.18)
 
 
 def _part_shape(
