@@ -1,7 +1,7 @@
 """The embedded default dataset: a deterministic, Robobarista-like synthetic generator.
 
     from dme.data.synthetic import SyntheticConfig, generate
-    ds = generate(SyntheticConfig())                      # 115 objects, 237 pairs, 1,179 crowd demos (seed 0)
+    ds = generate(SyntheticConfig())                      # 115 objects, 244 pairs, 1,213 crowd demos (seed 0)
     ds = generate(SyntheticConfig(n_objects=15, points_per_scene=8000))   # small, for tests
     python -m dme.data.synthetic --n-objects 115          # summary, timing and DTW-MT statistics
 

@@ -173,12 +173,12 @@ def _arc(
 
 
 CATEGORY_APPROACH = {  # (extra tilt, azimuth of the tilt about the face normal), degrees
-    "knob": (10.0, 0.0),
-    "dial": (8.0, 0.0),
+    "knob": (15.0, 0.0),
+    "dial": (12.0, 0.0),
     "button": (-8.0, 0.0),
-    "handle": (20.0, 180.0),
-    "bar": (15.0, 180.0),
-    "switch": (12.0, 90.0),
+    "handle": (25.0, 180.0),
+    "bar": (20.0, 180.0),
+    "switch": (18.0, 90.0),
 }
 
 

@@ -373,7 +373,7 @@ for _spec in KINDS.values():
     _spec["slots"] = [(c, v, m, w * SLOT_WEIGHT.get(c, 1.0)) for c, v, m, w in _spec["slots"]]
 
 _PARTS_PER_OBJECT = (1, 2, 3, 4)
-_PARTS_P = (0.21, 0.36, 0.25, 0.18)
+_PARTS_P = (0.18, 0.36, 0.27, 0.19)
 
 
 def _part_shape(
