@@ -191,7 +191,7 @@ def nominal_params(part: PartModel, motion: str, rng: np.random.Generator) -> di
         cat_az = 0.0
     return {
         "tilt_az": np.radians(cat_az + rng.normal(0, 8)),
-        "D": rng.uniform(0.10, 0.22),
+        "D": rng.uniform(0.08, 0.18),
         "tilt": np.radians(mount_tilt + cat_tilt + rng.uniform(-3, 10)),
         "roll": np.radians(rng.normal(0, 6)),
         "theta": np.radians(rng.uniform(80, 110)),
@@ -503,7 +503,7 @@ def expert_trajectory(part: PartModel, motion: str, P: dict[str, float]) -> Traj
 
 
 def _noisy(keys: list[Key], rng: np.random.Generator, scale: float) -> list[Key]:
-    off = rng.normal(0, 0.013 * scale, 3)
+    off = rng.normal(0, 0.012 * scale, 3)
     rot_off = Rotation.from_rotvec(rng.normal(0, np.radians(7.0 * scale), 3)).as_matrix()
     out: list[Key] = []
     n = len(keys)
@@ -512,7 +512,7 @@ def _noisy(keys: list[Key], rng: np.random.Generator, scale: float) -> list[Key]
         if interior and rng.random() < 0.12 and n > 5:
             continue  # skipped waypoint
         far = min(np.linalg.norm(p) / 0.1, 2.0)
-        p2 = p + off + rng.normal(0, 0.007 * scale * (0.5 + far), 3)
+        p2 = p + off + rng.normal(0, 0.0065 * scale * (0.5 + far), 3)
         R2 = Rotation.from_rotvec(rng.normal(0, np.radians(4.0 * scale), 3)).as_matrix() @ rot_off @ R
         out.append((g, p2, R2))
         if i < n - 1 and rng.random() < 0.12:  # an extra waypoint on the way to the next one
