@@ -76,6 +76,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from dme.evaluation.report import markdown_table, write_report
+    from dme.evaluation.run import EvaluationResult, merge_results
+
+    runs = [EvaluationResult.from_json(json.loads((Path(d) / "report.json").read_text())) for d in args.runs]
+    result = merge_results(runs)
+    print(markdown_table(result))
+    paths = write_report(result, args.out)
+    print("wrote " + ", ".join(str(p) for p in paths.values()), file=sys.stderr)
+    return 0
+
+
 def cmd_dtw_matrix(args: argparse.Namespace) -> int:
     from dme.evaluation.protocol import dataset_dtw_matrix
 
@@ -124,6 +138,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", default=None, help="output directory (default runs/evaluate-DATASET)")
     ev.add_argument("--quiet", action="store_true", help="no progress output")
     ev.set_defaults(func=cmd_evaluate)
+
+    rp = sub.add_parser("report", help="merge the report.json of several evaluate runs into one Table I")
+    rp.add_argument("runs", nargs="+", help="output directories of `dme evaluate` (same dataset and protocol)")
+    rp.add_argument("--out", required=True, help="output directory of the merged table, JSON and plot")
+    rp.set_defaults(func=cmd_report)
 
     dm = sub.add_parser("dtw-matrix", help="compute (and cache) the all-pairs DTW-MT matrix of a dataset")
     _add_dataset_args(dm)

@@ -84,6 +84,46 @@ class EvaluationResult:
             }
         return out
 
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> EvaluationResult:
+        """Rebuild a result from its ``report.json`` (to merge runs of different methods into one table)."""
+        methods = {
+            name: MethodResult(name, [FoldResult(**f) for f in m["folds"]], list(m["predictions"]))
+            for name, m in d["methods"].items()
+        }
+        return cls(
+            dataset=d["dataset"],
+            content_hash=d["content_hash"],
+            protocol=d["protocol"],
+            methods=methods,
+            wall_seconds=float(d.get("wall_seconds", 0.0)),
+            dtw_seconds=float(d.get("dtw_matrix_seconds", 0.0)),
+        )
+
+
+def merge_results(results: Sequence[EvaluationResult]) -> EvaluationResult:
+    """One table from several runs on the same data and protocol (a later run's method replaces an earlier)."""
+    if not results:
+        raise ValueError("nothing to merge")
+    first = results[0]
+    for r in results[1:]:
+        if r.content_hash != first.content_hash or r.protocol != first.protocol:
+            raise ValueError(
+                f"cannot merge runs on different data or protocols: {r.content_hash[:12]} {r.protocol} vs "
+                f"{first.content_hash[:12]} {first.protocol}"
+            )
+    methods: dict[str, MethodResult] = {}
+    for r in results:
+        methods.update(r.methods)
+    return EvaluationResult(
+        dataset=first.dataset,
+        content_hash=first.content_hash,
+        protocol=first.protocol,
+        methods=methods,
+        wall_seconds=sum(r.wall_seconds for r in results),
+        dtw_seconds=first.dtw_seconds,
+    )
+
 
 _METRICS = ("dtw_per_manual", "dtw_per_instruction", "accuracy")
 

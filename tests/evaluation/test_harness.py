@@ -120,3 +120,20 @@ def test_report_files(tmp_path) -> None:
     assert paths["plot"].stat().st_size > 1000
     table = markdown_table(res)
     assert "| chance |" in table and "27.8 ± 0.6" in table
+
+
+def test_reports_merge_into_one_table(tmp_path) -> None:
+    from dme.evaluation.run import EvaluationResult, merge_results
+
+    ds, dtw = tiny_dataset()
+    a = evaluate(ds, [ChanceMethod()], ProtocolConfig(), dtw, False)
+    b = evaluate(ds, [NearestNeighbourMethod("grid")], ProtocolConfig(), dtw, False)
+    write_report(a, tmp_path / "a")
+    write_report(b, tmp_path / "b")
+    back = [EvaluationResult.from_json(json.loads((tmp_path / d / "report.json").read_text())) for d in "ab"]
+    merged = merge_results(back)
+    assert set(merged.methods) == {"chance", "grid-nn"}
+    assert merged.methods["grid-nn"].aggregate("accuracy") == b.methods["grid-nn"].aggregate("accuracy")
+    other = evaluate(ds, [ChanceMethod()], ProtocolConfig(seed=3), dtw, False)
+    with pytest.raises(ValueError, match="different data or protocols"):
+        merge_results([a, other])
