@@ -29,6 +29,34 @@ def _batches(n: int, size: int, gen: torch.Generator) -> list[torch.Tensor]:
     return [perm[i : i + size] for i in range(0, n, size)]
 
 
+def _fit_epochs(
+    opt: torch.optim.Optimizer,
+    loss_of: Callable[[torch.Tensor], torch.Tensor],
+    n: int,
+    batch_size: int,
+    epochs: int,
+    gen: torch.Generator,
+    desc: str,
+    progress: bool,
+    digits: int = 3,
+) -> float:
+    """Minibatch epochs over ``n`` examples (shuffled by ``gen``); returns the last epoch's mean loss."""
+    last = float("nan")
+    bar = tqdm(range(epochs), desc=desc, disable=not progress, leave=False)
+    for _ in bar:
+        total, count = 0.0, 0
+        for idx in _batches(n, batch_size, gen):
+            loss = loss_of(idx)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+            count += len(idx)
+        last = total / max(count, 1)
+        bar.set_postfix(loss=f"{last:.{digits}f}")
+    return last
+
+
 def train_autoencoder(
     encoder: Callable[[torch.Tensor], torch.Tensor],
     params: list[nn.Parameter],
@@ -41,23 +69,14 @@ def train_autoencoder(
     """Sparse denoising auto-encoder training of ``encoder`` on ``inputs``; returns the last epoch's loss."""
     decoder = nn.Linear(hidden_dim, inputs.shape[1])
     opt = torch.optim.Adam([*params, *decoder.parameters()], lr=cfg.sda_lr)
-    last = float("nan")
-    bar = tqdm(range(cfg.sda_epochs), desc=desc, disable=not cfg.progress, leave=False)
-    for _ in bar:
-        total, count = 0.0, 0
-        for idx in _batches(len(inputs), cfg.sda_batch_size, gen):
-            x = inputs[idx]
-            keep = (torch.rand(x.shape, generator=gen) >= cfg.sda_noise).to(x.dtype)
-            h = encoder(x * keep)
-            loss = nn.functional.mse_loss(decoder(h), x) + cfg.sda_sparsity * h.abs().mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-            count += len(idx)
-        last = total / max(count, 1)
-        bar.set_postfix(loss=f"{last:.4f}")
-    return last
+
+    def loss_of(idx: torch.Tensor) -> torch.Tensor:
+        x = inputs[idx]
+        keep = (torch.rand(x.shape, generator=gen) >= cfg.sda_noise).to(x.dtype)
+        h = encoder(x * keep)
+        return nn.functional.mse_loss(decoder(h), x) + cfg.sda_sparsity * h.abs().mean()
+
+    return _fit_epochs(opt, loss_of, len(inputs), cfg.sda_batch_size, cfg.sda_epochs, gen, desc, cfg.progress, 4)
 
 
 def pretrain_sda_first_layers(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator) -> None:
@@ -96,46 +115,29 @@ def _adadelta(params: list[nn.Parameter], cfg: TrainConfig) -> torch.optim.Optim
 
 def pretrain_h2_pl(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator) -> float:
     params = [*net.pc1.parameters(), *net.lang1.parameters(), *net.pc2.parameters(), *net.lang2.parameters()]
-    opt = _adadelta(params, cfg)
     pair_delta = data.pair_delta  # (P, N)
     lang_irrelevant = data.delta[data.medoid][:, data.medoid] > cfg.t_d  # (N, N) between pair medoids
-    last = float("nan")
-    bar = tqdm(range(cfg.embed_pretrain_epochs), desc="pretrain h2,pl", disable=not cfg.progress, leave=False)
-    for _ in bar:
-        total, count = 0.0, 0
-        for idx in _batches(len(data.examples), cfg.batch_size, gen):
-            pi, tj = data.examples[idx, 0], data.examples[idx, 1]
-            s = net.phi_p2(data.pc[pi]) @ net.phi_l2(data.bow).T  # (B, N)
-            loss, _ = margin_hinge(s, pi, pair_delta[tj], lang_irrelevant[pi], cfg.alpha, cfg.margin)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-            count += len(idx)
-        last = total / max(count, 1)
-        bar.set_postfix(loss=f"{last:.3f}")
-    return last
+
+    def loss_of(idx: torch.Tensor) -> torch.Tensor:
+        pi, tj = data.examples[idx, 0], data.examples[idx, 1]
+        s = net.phi_p2(data.pc[pi]) @ net.phi_l2(data.bow).T  # (B, N)
+        return margin_hinge(s, pi, pair_delta[tj], lang_irrelevant[pi], cfg.alpha, cfg.margin)[0]
+
+    n, epochs = len(data.examples), cfg.embed_pretrain_epochs
+    return _fit_epochs(_adadelta(params, cfg), loss_of, n, cfg.batch_size, epochs, gen, "pretrain h2,pl", cfg.progress)
 
 
 def pretrain_h2_traj(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator) -> float:
-    opt = _adadelta([*net.traj1.parameters(), *net.traj2.parameters()], cfg)
-    last = float("nan")
-    bar = tqdm(range(cfg.embed_pretrain_epochs), desc="pretrain h2,τ", disable=not cfg.progress, leave=False)
-    for _ in bar:
-        total, count = 0.0, 0
-        for idx in _batches(len(data.examples), cfg.batch_size, gen):
-            pi, tj = data.examples[idx, 0], data.examples[idx, 1]
-            h = net.h2_traj(data.traj)  # (P, 100): both copies of the shared branch
-            s = h[data.medoid[pi]] @ h.T  # anchor τ*_i against every pool trajectory
-            loss, _ = margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-            count += len(idx)
-        last = total / max(count, 1)
-        bar.set_postfix(loss=f"{last:.3f}")
-    return last
+    params = [*net.traj1.parameters(), *net.traj2.parameters()]
+
+    def loss_of(idx: torch.Tensor) -> torch.Tensor:
+        pi, tj = data.examples[idx, 0], data.examples[idx, 1]
+        h = net.h2_traj(data.traj)  # (P, 100): both copies of the shared branch
+        s = h[data.medoid[pi]] @ h.T  # anchor τ*_i against every pool trajectory
+        return margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)[0]
+
+    n, epochs = len(data.examples), cfg.embed_pretrain_epochs
+    return _fit_epochs(_adadelta(params, cfg), loss_of, n, cfg.batch_size, epochs, gen, "pretrain h2,τ", cfg.progress)
 
 
 def pretrain(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator) -> None:
