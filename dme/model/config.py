@@ -60,6 +60,9 @@ class TrainConfig:
     pc_features: str = "auto"
     use_scene: bool = True  # context cells / ray fill from the dataset's scenes when it has them
     traj_standardize: bool = True  # z-score the 150-d trajectory inputs (constants in normalization.json)
+    # a second segmentation of each training part and every candidate in SDA pre-training (method.md §3); "auto":
+    # on when the dataset has labelled scenes (synthetic), off without (the real pack: the paper's "w/o Mult. Seg.")
+    multiple_segmentations: bool | str = "auto"
     batch_size: int = 128
     lr: float = 1.0  # AdaDelta
     rho: float = 0.95
@@ -82,6 +85,8 @@ class TrainConfig:
         _choice("train.margin", self.margin, MARGIN_MODES)
         _choice("train.pretrain", self.pretrain, PRETRAIN_MODES)
         _choice("train.pc_features", self.pc_features, PC_FEATURES)
+        if not isinstance(self.multiple_segmentations, bool) and self.multiple_segmentations != "auto":
+            raise ValueError(f"train.multiple_segmentations: {self.multiple_segmentations!r} not true|false|auto")
         if self.t_s > self.t_d:
             raise ValueError(f"train.t_s ({self.t_s}) must not exceed train.t_d ({self.t_d})")
 
@@ -191,21 +196,19 @@ METHOD_VARIANTS: dict[str, dict[str, Any]] = {
     "dme-no-pretrain": {"train.pretrain": "none"},
     "dme-sda": {"train.pretrain": "sda"},
     "dme-lmnn": {"train.margin": "constant"},
+    "dme-no-multiseg": {"train.multiple_segmentations": False},  # the paper's "w/o Mult. Seg."
 }
 
 
 def config_for_method(method: str, base: RunConfig | None = None, **overrides: Any) -> RunConfig:
-    """The RunConfig of a named variant (``dme``, ``dme-no-pretrain``, ``dme-sda``, ``dme-lmnn``, ``sung2015``)."""
+    """The RunConfig of a named variant (``dme``, ``dme-no-pretrain``, ``dme-sda``, ``dme-lmnn``, ``dme-no-multiseg``,
+    ``sung2015``)."""
     base = base or RunConfig()
     if method == "sung2015":
-        variant: dict[str, Any] = {"train.margin": "constant"}  # a ranking hinge with margin 1
+        # a ranking hinge with margin 1, on the expert segmentations only (multiple segmentations are DME's)
+        variant: dict[str, Any] = {"train.margin": "constant", "train.multiple_segmentations": False}
     elif method in METHOD_VARIANTS:
         variant = METHOD_VARIANTS[method]
-    elif method == "dme-no-multiseg":
-        raise ValueError(
-            "dme-no-multiseg: the multiple-segmentation augmentation is not implemented, so every DME variant here "
-            "already trains on the expert segmentation only ('dme' is the paper's 'w/o Mult. Seg.' setting)"
-        )
     else:
         raise ValueError(f"unknown method {method!r}; choose one of {', '.join([*METHOD_VARIANTS, 'sung2015'])}")
     return base.override(method=method, **variant, **overrides)
