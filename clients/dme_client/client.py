@@ -7,13 +7,19 @@
         p = c.infer_part(part_points, "Pull the handle", k=3)  # (N,3) numpy array in the part frame
 
 Clouds go as binary bodies: a numpy array as raw little-endian float32, a file with its own content type
-(PLY, PCD, .npy, XYZ). Connection errors and 503 are retried with exponential back-off; any other error status
-raises a typed :class:`~dme_client.errors.DMEServerError` carrying the server's message.
+(PLY, PCD, .npy, XYZ). Connection errors, 503 and 429 are retried with exponential back-off (or the server's
+``Retry-After``); any other error status raises a typed :class:`~dme_client.errors.DMEServerError` carrying the
+server's message, a read timeout :class:`~dme_client.errors.DMETimeoutError`.
+
+The two clients share everything but the I/O (:class:`_Base`: request building, retry decisions, parsing).
 """
 
 from __future__ import annotations
 
 import asyncio
+import datetime as dt
+import email.utils
+import itertools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,7 +29,7 @@ from typing import Any
 import httpx
 import numpy as np
 
-from dme_client.errors import DMEConnectionError, ServiceUnavailableError, error_for
+from dme_client.errors import DMEConnectionError, DMETimeoutError, error_for
 from dme_client.models import IndexInfo, LibraryTrajectory, PartResult, ReloadResult, SceneResult
 
 Cloud = np.ndarray | str | Path | bytes
@@ -45,7 +51,7 @@ _FORMAT_TYPES = {
     "pcd": "application/x-pcd",
     "xyz": "text/plain",
 }
-RETRY_STATUS = frozenset({503})
+RETRY_STATUS = frozenset({429, 503})
 
 
 def encode_cloud(cloud: Cloud, format: str | None = None) -> tuple[bytes, str]:
@@ -107,7 +113,40 @@ def _detail(resp: httpx.Response) -> str:
         return resp.text or resp.reason_phrase
 
 
+def retry_after_s(resp: httpx.Response, now: float | None = None) -> float | None:
+    """Seconds asked for by a ``Retry-After`` header (delta-seconds or an HTTP date); None without a valid one."""
+    value = resp.headers.get("retry-after", "").strip()
+    if not value:
+        return None
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        pass
+    try:
+        when = email.utils.parsedate_to_datetime(value)
+    except (TypeError, ValueError):
+        return None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=dt.UTC)
+    return max(0.0, when.timestamp() - (time.time() if now is None else now))
+
+
+def result_of(resp: httpx.Response) -> Any:
+    """The decoded body of a success, or the typed :class:`~dme_client.errors.DMEServerError` of an error status."""
+    if resp.status_code >= 400:
+        raise error_for(resp.status_code, _detail(resp), retry_after_s(resp))
+    if resp.headers.get("content-type", "").startswith("application/json"):
+        return resp.json()
+    return resp.text
+
+
+# transport errors that never succeed on a retry (a bad URL, a request httpx cannot send)
+_FATAL = (httpx.UnsupportedProtocol, httpx.LocalProtocolError, httpx.ProxyError)
+
+
 class _Base:
+    """Everything but the I/O: settings, request building, retry decisions, response parsing."""
+
     def __init__(
         self,
         base_url: str = "http://localhost:8000",
@@ -116,6 +155,7 @@ class _Base:
         timeout: float = 30.0,
         retries: int = 3,
         backoff_s: float = 0.2,
+        max_retry_after_s: float = 30.0,
     ) -> None:
         self.base_url = base_url.rstrip("/")
         self.api_key = api_key
@@ -123,23 +163,40 @@ class _Base:
         self.timeout = timeout
         self.retries = retries
         self.backoff_s = backoff_s
+        self.max_retry_after_s = max_retry_after_s
 
-    def _headers(self, req: _Req) -> dict[str, str]:
-        h = dict(req.headers or {})
+    def _request_kwargs(self, req: _Req) -> dict[str, Any]:
+        headers = dict(req.headers or {})
         key = self.admin_api_key if req.admin else self.api_key
         if key:
-            h["X-API-Key"] = key
-        return h
+            headers["X-API-Key"] = key
+        return {
+            "method": req.method, "url": req.url, "params": req.params, "content": req.content, "json": req.json,
+            "headers": headers,
+        }  # fmt: skip
 
-    @staticmethod
-    def _result(resp: httpx.Response) -> Any:
-        if resp.status_code >= 400:
-            raise error_for(resp.status_code, _detail(resp))
-        if resp.headers.get("content-type", "").startswith("application/json"):
-            return resp.json()
-        return resp.text
+    def _retry_delay(self, attempt: int, outcome: httpx.Response | httpx.TransportError) -> float | None:
+        """Seconds to wait before attempt ``attempt + 1``, or None when ``outcome`` (a response) is final.
 
-    # request builders shared by both clients
+        Retried: connection failures (refused, reset, connect/pool timeout) and 503/429 — with exponential
+        back-off, or the server's ``Retry-After`` when longer (not retried when that exceeds
+        ``max_retry_after_s``). Raises :class:`DMETimeoutError` on a read/write timeout (never retried) and
+        :class:`DMEConnectionError` once the retries are spent."""
+        backoff = self.backoff_s * 2**attempt
+        if isinstance(outcome, httpx.Response):
+            if outcome.status_code not in RETRY_STATUS or attempt >= self.retries:
+                return None
+            wait = retry_after_s(outcome)
+            if wait is None:
+                return backoff
+            return max(backoff, wait) if wait <= self.max_retry_after_s else None
+        if isinstance(outcome, httpx.ReadTimeout | httpx.WriteTimeout):
+            raise DMETimeoutError(f"{self.base_url}: no answer within {self.timeout} s ({outcome})") from outcome
+        if isinstance(outcome, _FATAL) or attempt >= self.retries:
+            raise DMEConnectionError(f"{self.base_url}: {outcome}") from outcome
+        return backoff
+
+    # request builders and response parsers shared by both clients
     @staticmethod
     def _infer_part(cloud: Cloud, instruction: str, k: int, frame: np.ndarray | None, format: str | None) -> _Req:
         body, ctype = encode_cloud(cloud, format)
@@ -158,6 +215,29 @@ class _Base:
         single = instruction if isinstance(instruction, str) else None
         params = _params(single, steps, k, None, sensor_origin)
         return _Req("POST", "/v1/infer", params, body, None, {"Content-Type": ctype})
+
+    @staticmethod
+    def _trajectory(trajectory_id: int) -> _Req:
+        return _Req("GET", f"/v1/trajectories/{int(trajectory_id)}")
+
+    @staticmethod
+    def _reload(artifact: str | None) -> _Req:
+        return _Req("POST", "/v1/admin/reload", json={} if artifact is None else {"artifact": artifact}, admin=True)
+
+    _INDEX = _Req("GET", "/v1/index")
+    _HEALTH = _Req("GET", "/healthz")
+    _READY = _Req("GET", "/readyz")
+    _METRICS = _Req("GET", "/metrics")
+
+    @staticmethod
+    def _is_ready(resp: httpx.Response) -> bool:
+        try:
+            return resp.status_code == 200 and bool(resp.json().get("ready"))
+        except (ValueError, AttributeError):
+            return False
+
+    def _not_ready(self, timeout_s: float) -> TimeoutError:
+        return TimeoutError(f"{self.base_url} not ready after {timeout_s} s")
 
 
 class DMEClient(_Base):
@@ -179,22 +259,16 @@ class DMEClient(_Base):
         self._http.close()
 
     def _send(self, req: _Req) -> Any:
-        last: Exception | None = None
-        for attempt in range(self.retries + 1):
+        for attempt in itertools.count():
+            outcome: httpx.Response | httpx.TransportError
             try:
-                resp = self._http.request(
-                    req.method, req.url, params=req.params, content=req.content, json=req.json,
-                    headers=self._headers(req),
-                )  # fmt: skip
-            except (httpx.ConnectError, httpx.RemoteProtocolError, httpx.ReadError, httpx.WriteError) as exc:
-                last = exc
-            else:
-                if resp.status_code not in RETRY_STATUS or attempt == self.retries:
-                    return self._result(resp)
-                last = None
-            if attempt < self.retries:
-                time.sleep(self.backoff_s * 2**attempt)
-        raise DMEConnectionError(f"{self.base_url}: {last}") from last
+                outcome = self._http.request(**self._request_kwargs(req))
+            except httpx.TransportError as exc:
+                outcome = exc
+            delay = self._retry_delay(attempt, outcome)
+            if delay is None:
+                return result_of(outcome)  # type: ignore[arg-type]  # a response: transport errors raised above
+            time.sleep(delay)
 
     def infer_part(
         self, points: Cloud, instruction: str, k: int = 1, frame: np.ndarray | None = None, format: str | None = None
@@ -214,39 +288,34 @@ class DMEClient(_Base):
         return SceneResult.from_json(self._send(self._infer(scene, instruction, k, sensor_origin, format)))
 
     def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
-        return LibraryTrajectory.from_json(self._send(_Req("GET", f"/v1/trajectories/{int(trajectory_id)}")))
+        return LibraryTrajectory.from_json(self._send(self._trajectory(trajectory_id)))
 
     def index(self) -> IndexInfo:
-        return IndexInfo.from_json(self._send(_Req("GET", "/v1/index")))
+        return IndexInfo.from_json(self._send(self._INDEX))
 
     def health(self) -> bool:
-        return self._send(_Req("GET", "/healthz")).get("status") == "ok"
+        return self._send(self._HEALTH).get("status") == "ok"
 
     def ready(self) -> bool:
+        """One /readyz probe, no retries: False while loading or unreachable."""
         try:
-            return bool(self._send(_Req("GET", "/readyz")).get("ready"))
-        except (DMEConnectionError, ServiceUnavailableError):
+            return self._is_ready(self._http.get(self._READY.url))
+        except httpx.TransportError:
             return False
 
     def wait_ready(self, timeout_s: float = 60.0, poll_s: float = 0.25) -> None:
         """Block until /readyz says ready (raises TimeoutError)."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                resp = self._http.get("/readyz")
-                if resp.status_code == 200 and resp.json().get("ready"):
-                    return
-            except httpx.TransportError:
-                pass
+        while not self.ready():
+            if time.monotonic() >= deadline:
+                raise self._not_ready(timeout_s)
             time.sleep(poll_s)
-        raise TimeoutError(f"{self.base_url} not ready after {timeout_s} s")
 
     def metrics(self) -> str:
-        return str(self._send(_Req("GET", "/metrics")))
+        return str(self._send(self._METRICS))
 
     def reload(self, artifact: str | None = None) -> ReloadResult:
-        body = {} if artifact is None else {"artifact": artifact}
-        return ReloadResult(**self._send(_Req("POST", "/v1/admin/reload", json=body, admin=True)))
+        return ReloadResult(**self._send(self._reload(artifact)))
 
 
 class AsyncDMEClient(_Base):
@@ -274,22 +343,16 @@ class AsyncDMEClient(_Base):
         await self._http.aclose()
 
     async def _send(self, req: _Req) -> Any:
-        last: Exception | None = None
-        for attempt in range(self.retries + 1):
+        for attempt in itertools.count():
+            outcome: httpx.Response | httpx.TransportError
             try:
-                resp = await self._http.request(
-                    req.method, req.url, params=req.params, content=req.content, json=req.json,
-                    headers=self._headers(req),
-                )  # fmt: skip
-            except (httpx.ConnectError, httpx.RemoteProtocolError, httpx.ReadError, httpx.WriteError) as exc:
-                last = exc
-            else:
-                if resp.status_code not in RETRY_STATUS or attempt == self.retries:
-                    return self._result(resp)
-                last = None
-            if attempt < self.retries:
-                await asyncio.sleep(self.backoff_s * 2**attempt)
-        raise DMEConnectionError(f"{self.base_url}: {last}") from last
+                outcome = await self._http.request(**self._request_kwargs(req))
+            except httpx.TransportError as exc:
+                outcome = exc
+            delay = self._retry_delay(attempt, outcome)
+            if delay is None:
+                return result_of(outcome)  # type: ignore[arg-type]  # a response: transport errors raised above
+            await asyncio.sleep(delay)
 
     async def infer_part(
         self, points: Cloud, instruction: str, k: int = 1, frame: np.ndarray | None = None, format: str | None = None
@@ -307,17 +370,29 @@ class AsyncDMEClient(_Base):
         return SceneResult.from_json(await self._send(self._infer(scene, instruction, k, sensor_origin, format)))
 
     async def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
-        return LibraryTrajectory.from_json(await self._send(_Req("GET", f"/v1/trajectories/{int(trajectory_id)}")))
+        return LibraryTrajectory.from_json(await self._send(self._trajectory(trajectory_id)))
 
     async def index(self) -> IndexInfo:
-        return IndexInfo.from_json(await self._send(_Req("GET", "/v1/index")))
+        return IndexInfo.from_json(await self._send(self._INDEX))
 
     async def health(self) -> bool:
-        return (await self._send(_Req("GET", "/healthz"))).get("status") == "ok"
+        return (await self._send(self._HEALTH)).get("status") == "ok"
+
+    async def ready(self) -> bool:
+        try:
+            return self._is_ready(await self._http.get(self._READY.url))
+        except httpx.TransportError:
+            return False
+
+    async def wait_ready(self, timeout_s: float = 60.0, poll_s: float = 0.25) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not await self.ready():
+            if time.monotonic() >= deadline:
+                raise self._not_ready(timeout_s)
+            await asyncio.sleep(poll_s)
 
     async def metrics(self) -> str:
-        return str(await self._send(_Req("GET", "/metrics")))
+        return str(await self._send(self._METRICS))
 
     async def reload(self, artifact: str | None = None) -> ReloadResult:
-        body = {} if artifact is None else {"artifact": artifact}
-        return ReloadResult(**(await self._send(_Req("POST", "/v1/admin/reload", json=body, admin=True))))
+        return ReloadResult(**(await self._send(self._reload(artifact))))
