@@ -13,22 +13,27 @@ directory, then swaps it with the existing artifact in one ``renameat2(RENAME_EX
 the old one, so a reader (or a restart after ``kill -9``) sees the old complete artifact or the new complete one —
 never a mix. Without the exchange the old one is moved aside first (a moment with no artifact at the target).
 Temporary directories (``.<name>.tmp-<hex8>``, ``.<name>.old-<hex8>``) are refused by :func:`verify_artifact`.
+A build holds an ``flock`` on its temporary directory (:func:`temp_dir_for`); the next build to the same target
+removes the leftovers of killed ones (:func:`remove_stale_temps`: unlocked, older than ``STALE_AFTER_S``).
 Loading (:func:`load_artifact`) verifies the manifest first: a missing manifest (partial), a wrong format
 version, a missing file or a sha256 mismatch (corruption) raises :class:`ArtifactError` naming the file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import errno
+import fcntl
 import hashlib
 import json
 import os
 import re
 import shutil
 import sys
+import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -143,6 +148,89 @@ def new_tmp_dir(target: Path) -> Path:
     tmp = target.parent / f".{target.name}.tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     return tmp
+
+
+STALE_AFTER_S = 10.0  # a temporary younger than this may be a build between its mkdir and its lock: kept
+
+
+@contextlib.contextmanager
+def temp_dir_for(target: Path) -> Iterator[Path]:
+    """A fresh temporary directory beside ``target``, locked (``flock``) while the block runs so that
+    :func:`remove_stale_temps` of a concurrent build leaves it alone; removed if the block raises. The kernel
+    drops the lock when the process dies, so a killed build's directory becomes removable."""
+    tmp = new_tmp_dir(target)
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        with contextlib.suppress(OSError):  # no flock here: the cleaner cannot lock it either, so keeps it
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        os.close(fd)
+
+
+def _unlocked(path: Path) -> int | None:
+    """An fd holding the lock of directory ``path``, or None when another process holds it or it cannot be
+    locked (then it counts as in use)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def remove_stale_temps(target: Path | str, min_age_s: float = STALE_AFTER_S) -> list[Path]:
+    """Remove what killed builds and publishes of ``target`` left beside it; return the removed paths.
+
+    Only entries named for this target are considered: ``.<name>.tmp-<hex8>`` and ``.<name>.old-<hex8>``
+    directories (real directories, never followed through a link) that no live build has locked and that are
+    at least ``min_age_s`` old, and ``.<name>.link-<hex8>`` symlinks (the link itself). A ``.old-`` directory is
+    kept while ``target`` is missing: a publish killed between its two renames leaves the previous artifact
+    only there. Anything else is never touched."""
+    target = Path(target)
+    parent = target.parent
+    name = re.escape(target.name)
+    dirs = re.compile(rf"^\.{name}\.(tmp|old)-[0-9a-f]{{8}}$")
+    links = re.compile(rf"^\.{name}\.link-[0-9a-f]{{8}}$")
+    if not parent.is_dir():
+        return []
+    target_present = target.exists() or target.is_symlink()
+    now = time.time()
+    removed: list[Path] = []
+    for entry in sorted(parent.iterdir()):
+        try:
+            st = entry.lstat()
+        except FileNotFoundError:
+            continue
+        if now - st.st_mtime < min_age_s:
+            continue
+        if links.match(entry.name) and entry.is_symlink():
+            entry.unlink(missing_ok=True)
+            removed.append(entry)
+            continue
+        m = dirs.match(entry.name)
+        if m is None or entry.is_symlink() or not entry.is_dir():
+            continue
+        if m.group(1) == "old" and not target_present:
+            why = f"{target} is missing, it may hold the previous artifact"
+            print(f"build-index: keeping {entry}: {why}", file=sys.stderr)
+            continue
+        fd = _unlocked(entry)
+        if fd is None:  # a live build's
+            continue
+        try:
+            shutil.rmtree(entry)
+        finally:
+            os.close(fd)
+        removed.append(entry)
+    return removed
 
 
 def verify_artifact(root: Path | str) -> dict[str, Any]:

@@ -32,8 +32,9 @@ from index_builder.artifact import (
     ArtifactError,
     ModelLoader,
     default_model_loader,
-    new_tmp_dir,
     publish,
+    remove_stale_temps,
+    temp_dir_for,
     write_manifest,
 )
 from index_builder.faiss_index import IndexConfig, build_index, recall_at_1
@@ -147,6 +148,8 @@ def build_artifact(
     ckpt = Path(config.checkpoint)
     if not ckpt.is_dir():
         raise ArtifactError(f"{ckpt}: checkpoint directory does not exist (train one with `dme train`)")
+    for stale in remove_stale_temps(out):
+        print(f"build-index: removed {stale} (left by a killed build)", file=sys.stderr)
     print(f"build-index: loading checkpoint {ckpt}", file=sys.stderr)
     model = (model_loader or default_model_loader)(ckpt)
     if dataset is None:
@@ -174,8 +177,7 @@ def build_artifact(
         recall = recall_at_1(index, exact, queries)
         print(f"build-index: recall@1 vs exact over {len(queries)} pair queries: {recall:.4f}", file=sys.stderr)
 
-    tmp = new_tmp_dir(out)
-    try:
+    with temp_dir_for(out) as tmp:
         library.save(tmp)
         faiss.write_index(index, str(tmp / INDEX_FILE))
         shutil.copytree(ckpt, tmp / MODEL_DIR)
@@ -199,9 +201,6 @@ def build_artifact(
         print("build-index: hashing files and writing manifest", file=sys.stderr)
         manifest = write_manifest(tmp, info)
         publish(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     print(
         f"build-index: published {out} (version {manifest['artifact_version']}, {len(library)} trajectories, "
         f"{time.perf_counter() - t0:.1f} s)",
