@@ -4,12 +4,102 @@
     python -m service --artifact artifacts/default
 
 Every ``--option`` overrides the matching ``DME_*`` environment variable (see :mod:`service.config`).
+
+Connection limits (uvicorn 0.56 over h11; uvicorn itself has no header-read timeout):
+
+* ``DME_HEADER_TIMEOUT_S`` (10 s): a new connection must send a whole request head (request line and headers)
+  within this many seconds, a kept-alive one within this many seconds of the head's first byte; else it is
+  closed — with a 408 when part of a head arrived (slowloris), silently when nothing did. Implemented here
+  (:func:`header_timeout_protocol`).
+* ``DME_BODY_TIMEOUT_S`` (30 s, in the app): the body must arrive whole within it, else 408.
+* keep-alive: an idle connection after a response is closed after ``TIMEOUT_KEEP_ALIVE_S`` (5 s).
+* request heads over 16 KiB (h11's incomplete-event limit): 400.
+* shutdown (SIGTERM): stop accepting, close idle connections, then wait at most ``GRACEFUL_SHUTDOWN_S`` for
+  in-flight requests before cancelling them.
+* Not set: ``limit_concurrency`` (it counts open connections, so stalled clients would turn healthy requests
+  into 503s) — cap connections per client in a reverse proxy in front of the service.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 from collections.abc import Sequence
+from typing import Any
+
+TIMEOUT_KEEP_ALIVE_S = 5
+GRACEFUL_SHUTDOWN_S = 30
+HEADER_TIMEOUT_S = 10.0  # default when the settings have no header_timeout_s
+
+
+def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
+    """uvicorn's h11 protocol with a deadline for each request head (see the module docstring)."""
+    import h11
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class HeaderTimeoutH11Protocol(H11Protocol):
+        header_timeout_s = timeout_s
+        _head_timer: asyncio.TimerHandle | None = None
+
+        def _arm(self) -> None:
+            self._disarm()
+            self._head_timer = self.loop.call_later(self.header_timeout_s, self._head_timed_out)
+
+        def _disarm(self) -> None:
+            if self._head_timer is not None:
+                self._head_timer.cancel()
+                self._head_timer = None
+
+        def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+            super().connection_made(transport)
+            self._arm()
+
+        def data_received(self, data: bytes) -> None:
+            if self._head_timer is None and self.conn.their_state is h11.IDLE:
+                self._arm()  # the first bytes of the next head on a kept-alive connection
+            super().data_received(data)
+
+        def handle_events(self) -> None:
+            super().handle_events()
+            if self.conn.their_state is not h11.IDLE:  # a whole head arrived (or the connection failed)
+                self._disarm()
+
+        def on_response_complete(self) -> None:
+            super().on_response_complete()  # idle now: uvicorn's keep-alive timeout applies
+            if not self.transport.is_closing() and self.conn.their_state is h11.IDLE and self.conn.trailing_data[0]:
+                self._arm()  # part of a pipelined head is already buffered
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            self._disarm()
+            super().connection_lost(exc)
+
+        def _head_timed_out(self) -> None:
+            self._head_timer = None
+            if self.transport.is_closing() or self.conn.their_state is not h11.IDLE:
+                return
+            if self.conn.trailing_data[0]:  # part of a head arrived: tell the client why
+                msg = f"request head not received within {self.header_timeout_s:g} s".encode()
+                self.transport.write(
+                    b"HTTP/1.1 408 Request Timeout\r\ncontent-type: text/plain; charset=utf-8\r\n"
+                    b"connection: close\r\ncontent-length: " + str(len(msg)).encode() + b"\r\n\r\n" + msg
+                )
+            self.logger.debug("closing a connection: no request head within %s s", self.header_timeout_s)
+            self.transport.close()
+
+    return HeaderTimeoutH11Protocol
+
+
+def uvicorn_options(settings: Any) -> dict[str, Any]:
+    """Keyword arguments of ``uvicorn.run`` for these settings (listen address, logging, connection limits)."""
+    return {
+        "host": settings.host,
+        "port": settings.port,
+        "log_level": settings.log_level,
+        "access_log": False,
+        "http": header_timeout_protocol(float(getattr(settings, "header_timeout_s", HEADER_TIMEOUT_S))),
+        "timeout_keep_alive": TIMEOUT_KEEP_ALIVE_S,
+        "timeout_graceful_shutdown": GRACEFUL_SHUTDOWN_S,
+    }
 
 
 def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -37,8 +127,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None
     }
     settings = Settings(**overrides)
-    app = create_app(settings)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=settings.log_level, access_log=False)
+    uvicorn.run(create_app(settings), **uvicorn_options(settings))
     return 0
 
 

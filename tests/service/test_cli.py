@@ -1,0 +1,123 @@
+"""``dme serve`` connection limits through a real uvicorn process: a connection that never sends a whole request
+head is closed after ``DME_HEADER_TIMEOUT_S`` (408 when part of one arrived); slow-but-complete heads, slow
+bodies (the body has its own timeout) and keep-alive reuse still work.
+
+    pytest tests/service/test_cli.py
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from urllib.parse import urlparse
+
+import numpy as np
+import pytest
+
+from index_builder.testing import LINEAR_LOADER
+from service.cli import GRACEFUL_SHUTDOWN_S, uvicorn_options
+from service.config import Settings
+from service.testing import serve_in_subprocess
+
+HEADER_S = 1.0
+
+
+@pytest.fixture(scope="module")
+def url(artifacts: dict[str, Path]) -> Iterator[str]:
+    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_HEADER_TIMEOUT_S": str(HEADER_S), "DME_BODY_TIMEOUT_S": "5"}
+    with serve_in_subprocess(artifacts["a"], env, log_path=artifacts["root"] / "cli-server.log") as u:
+        yield u
+
+
+def connect(url: str) -> socket.socket:
+    u = urlparse(url)
+    s = socket.create_connection((u.hostname, u.port), timeout=10)
+    return s
+
+
+def read_until_closed(s: socket.socket, limit_s: float = 8.0) -> tuple[bytes, float]:
+    """Everything the server sends until it closes, and how long after the call that took."""
+    t0, out = time.monotonic(), b""
+    s.settimeout(limit_s)
+    while True:
+        try:
+            chunk = s.recv(65536)
+        except TimeoutError:
+            raise AssertionError(f"connection still open after {limit_s} s; received {out!r}") from None
+        if not chunk:
+            return out, time.monotonic() - t0
+        out += chunk
+
+
+def read_response(s: socket.socket) -> bytes:
+    """One whole response (head + Content-Length body) on a keep-alive connection."""
+    buf = b""
+    while b"\r\n\r\n" not in buf:
+        buf += s.recv(65536)
+    head, _, body = buf.partition(b"\r\n\r\n")
+    length = next(
+        int(v) for k, _, v in (ln.partition(b":") for ln in head.split(b"\r\n")) if k.lower() == b"content-length"
+    )
+    while len(body) < length:
+        body += s.recv(65536)
+    return head + b"\r\n\r\n" + body
+
+
+def test_silent_connection_is_closed_after_the_header_timeout(url: str) -> None:
+    with connect(url) as s:
+        data, took = read_until_closed(s)
+    assert data == b""  # nothing was asked: closed without an answer
+    assert HEADER_S * 0.8 <= took < HEADER_S + 3.0
+
+
+def test_partial_head_gets_408_and_is_closed(url: str) -> None:
+    with connect(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: ")  # slowloris: a head that never ends
+        data, took = read_until_closed(s)
+    assert data.startswith(b"HTTP/1.1 408 "), data
+    assert b"request head not received within 1 s" in data
+    assert took < HEADER_S + 3.0
+
+
+def test_slow_head_within_the_limit_and_slow_body_are_served(url: str) -> None:
+    with connect(url) as s:
+        for part in (b"GET /healthz HTTP/1.1\r\n", b"Host: x\r\n", b"Connection: close\r\n\r\n"):
+            s.sendall(part)
+            time.sleep(HEADER_S / 4)
+        data, _ = read_until_closed(s)
+    assert data.startswith(b"HTTP/1.1 200 "), data
+    # the head is complete at once, the body takes longer than the header timeout: only the body timeout applies
+    pts = np.random.default_rng(0).normal(scale=0.03, size=(50, 3)).round(4).tolist()
+    body = json.dumps({"points": pts, "instruction": "pull the handle"}).encode()
+    head = b"POST /v1/infer/part HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nConnection: close\r\n"
+    with connect(url) as s:
+        s.sendall(head + b"Content-Length: %d\r\n\r\n" % len(body))
+        third = len(body) // 3 + 1
+        for i in range(0, len(body), third):
+            time.sleep(HEADER_S / 2)
+            s.sendall(body[i : i + third])
+        data, _ = read_until_closed(s)
+    assert data.startswith(b"HTTP/1.1 200 "), data[:300]
+    assert b'"trajectories"' in data
+
+
+def test_keep_alive_connection_gets_a_new_head_deadline(url: str) -> None:
+    with connect(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert read_response(s).startswith(b"HTTP/1.1 200 ")
+        time.sleep(HEADER_S * 1.5)  # longer than the header timeout, shorter than keep-alive (5 s): still open
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert read_response(s).startswith(b"HTTP/1.1 200 ")
+        s.sendall(b"GET /healthz HTT")  # a stalled second head on the reused connection
+        data, took = read_until_closed(s)
+    assert data.startswith(b"HTTP/1.1 408 "), data
+    assert took < HEADER_S + 3.0
+
+
+def test_uvicorn_options_follow_the_settings() -> None:
+    opts = uvicorn_options(Settings(header_timeout_s=2.5, port=8123))
+    assert opts["http"].header_timeout_s == 2.5 and opts["port"] == 8123
+    assert opts["timeout_graceful_shutdown"] == GRACEFUL_SHUTDOWN_S and opts["access_log"] is False
