@@ -12,17 +12,28 @@ m = load_checkpoint("ckpt")
 pc, bow = m.pair_inputs(pair)                          # or m.pair_inputs((points, tokens)), or keywords
 z_pl = m.embed_pairs(pc, bow)                          # (B, 25) float32
 z_t = m.embed_trajectories(m.trajectory_inputs(trajs)) # (B, 25) float32
+
+Inference precision of the pair (query) branch Φ_PL: ``load_checkpoint("ckpt", precision="bf16")`` or
+``m.set_precision("int8")``. ``fp32`` (default) is the trained network untouched; ``bf16`` runs the first-layer
+matmuls (point cloud 2000→250, language |V|→150: ≈ 95 % of the FLOPs) in bfloat16 with float32 activations after
+them, only where the CPU has native bf16 (AVX512-BF16 / AMX; :func:`bf16_supported`); ``int8`` is torch's
+dynamic int8 quantisation of every Φ_PL linear layer (weights int8 per tensor, activations quantised per batch;
+``torch.ao.quantization.quantize_dynamic``, deprecated in torch 2.13 but present). The trajectory branch Φ_T —
+and hence the trajectory library — always stays float32. What each costs in answers and gains in speed:
+docs/benchmarks.md, "Inference speed" (``python benchmarks/bench_inference.py --precision all``).
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import platform
 import time
+import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, cast, get_args
 
 import numpy as np
 import torch
@@ -38,6 +49,83 @@ from dme.model.train import TrainedModel
 
 FORMAT_VERSION = 1
 FILES = ("model.safetensors", "config.json", "vocab.json", "normalization.json", "meta.json")
+
+Precision = Literal["fp32", "bf16", "int8"]
+PRECISIONS: tuple[str, ...] = get_args(Precision)
+PL_LAYERS = ("pc1", "lang1", "pc2", "lang2", "pl3")  # the Φ_PL linear layers of DMENetwork
+BF16_LAYERS = ("pc1", "lang1")  # the first layers: ≈ 95 % of Φ_PL's multiply-adds
+INT8_LAYERS = PL_LAYERS
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    for line in text.splitlines():
+        if line.startswith("flags"):
+            return set(line.partition(":")[2].split())
+    return set()
+
+
+def bf16_supported() -> bool:
+    """True where the CPU multiplies bfloat16 natively (AVX512-BF16 or AMX-BF16) and oneDNN is there. Elsewhere
+    torch would emulate bf16 (slower than float32), so :meth:`LoadedModel.set_precision` refuses it."""
+    if not torch.backends.mkldnn.is_available():
+        return False
+    if "AMX" in torch.backends.cpu.get_cpu_capability().upper():
+        return True
+    return bool({"avx512_bf16", "amx_bf16"} & _cpu_flags())
+
+
+def int8_supported() -> bool:
+    """True where torch has an x86 (fbgemm) quantised-matmul engine for dynamic int8 linear layers."""
+    return bool({"x86", "fbgemm"} & set(torch.backends.quantized.supported_engines))
+
+
+class _BF16Linear(torch.nn.Module):
+    """A linear layer computed in bfloat16 (float32 in and out): oneDNN's bf16 matmul, fp32 accumulation."""
+
+    def __init__(self, linear: torch.nn.Linear) -> None:
+        super().__init__()
+        self.weight = torch.nn.Parameter(linear.weight.detach().to(torch.bfloat16), requires_grad=False)
+        bias = linear.bias.detach().to(torch.bfloat16) if linear.bias is not None else None
+        self.bias = None if bias is None else torch.nn.Parameter(bias, requires_grad=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.nn.functional.linear(x.to(torch.bfloat16), self.weight, self.bias).float()
+
+
+def pl_network(network: torch.nn.Module, precision: str) -> torch.nn.Module:
+    """A copy of ``network`` whose Φ_PL runs at ``precision`` (``fp32``: ``network`` itself, not a copy).
+    Raises ``ValueError`` for an unknown precision or one this CPU / torch build cannot run natively."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r}: expected one of {', '.join(PRECISIONS)}")
+    if precision == "fp32":
+        return network
+    if not isinstance(network, DMENetwork):
+        raise TypeError(f"precision {precision}: only DME networks (separate Φ_PL) have a reduced-precision mode")
+    if precision == "bf16":
+        if not bf16_supported():
+            raise ValueError(
+                f"precision bf16: this CPU has no native bfloat16 matmul (torch capability "
+                f"{torch.backends.cpu.get_cpu_capability()}, no avx512_bf16/amx_bf16 flag); use fp32 or int8"
+            )
+        net = copy.deepcopy(network).eval()
+        for name in BF16_LAYERS:
+            setattr(net, name, _BF16Linear(getattr(net, name)))
+        return net
+    if not int8_supported():
+        raise ValueError(
+            f"precision int8: torch has no x86/fbgemm quantised engine here "
+            f"({torch.backends.quantized.supported_engines}); use fp32"
+        )
+    with warnings.catch_warnings():  # torch.ao.quantization's deprecation notices (the API still works in 2.13)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", UserWarning)
+        from torch.ao.quantization import quantize_dynamic
+
+        return quantize_dynamic(copy.deepcopy(network).eval(), set(INT8_LAYERS), dtype=torch.qint8)
 
 
 def _versions() -> dict[str, str]:
@@ -105,6 +193,19 @@ class LoadedModel:
     norm: Normalization
     meta: dict[str, Any]
     path: Path
+    precision: Precision = "fp32"
+    _pl_net: torch.nn.Module | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self.set_precision(self.precision)
+
+    def set_precision(self, precision: str) -> None:
+        """Run Φ_PL (:meth:`embed_pairs`) at ``fp32`` | ``bf16`` | ``int8`` from now on; Φ_T stays float32.
+        Raises ``ValueError`` where the precision is unknown or not native here (see :func:`bf16_supported`)."""
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision {precision!r}: expected one of {', '.join(PRECISIONS)}")
+        self._pl_net = None if precision == "fp32" else pl_network(self.network, precision)
+        self.precision = cast(Precision, precision)
 
     @property
     def embedding_dim(self) -> int:
@@ -116,8 +217,11 @@ class LoadedModel:
         return self.network
 
     def embed_pairs(self, pc: np.ndarray, bow: np.ndarray) -> np.ndarray:
-        """(B, D_p) normalised point-cloud inputs and (B, |V|) bags of words → (B, 25) float32 Φ_PL."""
+        """(B, D_p) normalised point-cloud inputs and (B, |V|) bags of words → (B, 25) float32 Φ_PL (computed at
+        :attr:`precision`)."""
         net = self._check_dme()
+        if self._pl_net is not None:
+            net = cast(DMENetwork, self._pl_net)
         with torch.no_grad():
             z = net.embed_pl(torch.as_tensor(np.asarray(pc, np.float32)), torch.as_tensor(np.asarray(bow, np.float32)))
         return z.numpy().astype(np.float32, copy=False)
@@ -193,8 +297,9 @@ class LoadedModel:
         return pc, bag_of_words(self.vocab, [list(tokens)])
 
 
-def load_checkpoint(directory: str | Path) -> LoadedModel:
-    """Load a checkpoint directory written by :func:`save_checkpoint` (never unpickles)."""
+def load_checkpoint(directory: str | Path, precision: str = "fp32") -> LoadedModel:
+    """Load a checkpoint directory written by :func:`save_checkpoint` (never unpickles); Φ_PL runs at
+    ``precision`` (see :meth:`LoadedModel.set_precision`)."""
     path = Path(directory)
     missing = [f for f in FILES if not (path / f).is_file()]
     if missing:
@@ -208,4 +313,6 @@ def load_checkpoint(directory: str | Path) -> LoadedModel:
     net = _build_network(config)
     net.load_state_dict(load_file(str(path / "model.safetensors")), strict=True)
     net.eval()
-    return LoadedModel(net, config, vocab, norm, meta, path)
+    model = LoadedModel(net, config, vocab, norm, meta, path)
+    model.set_precision(precision)
+    return model
