@@ -13,8 +13,8 @@ import json
 import sys
 from collections.abc import Sequence
 
+from dme.cli import progress_for_logs
 from index_builder.artifact import ArtifactError
-from index_builder.builder import BuildConfig, build_artifact
 from index_builder.faiss_index import IndexConfig
 
 
@@ -54,6 +54,8 @@ def _options(items: Sequence[str]) -> dict[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from index_builder.builder import BuildConfig, build_artifact  # imports tqdm: after progress_for_logs
+
     config = BuildConfig(
         checkpoint=args.checkpoint,
         dataset=args.dataset,
@@ -83,6 +85,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def build_index_main(argv: Sequence[str] | None = None) -> int:
+    progress_for_logs()
     parser = configure(argparse.ArgumentParser(prog="dme build-index", description=__doc__))
     return run(parser.parse_args(argv))
 

@@ -140,6 +140,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def serve_main(argv: Sequence[str] | None = None) -> int:
+    from dme.cli import progress_for_logs
+
+    progress_for_logs()
     parser = configure(argparse.ArgumentParser(prog="dme serve", description=__doc__))
     return run(parser.parse_args(argv))
 
