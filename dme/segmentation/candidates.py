@@ -10,7 +10,8 @@ Pipeline (Open3D where it has the operation, numpy for what it lacks):
 
 1. voxel down-sampling (numpy, the same voxel averaging as Open3D's ``voxel_down_sample`` but keeping the
    input→voxel map, which Open3D only offers as slow per-voxel lists);
-2. optional removal of background planes (walls, tables): Open3D RANSAC ``segment_plane``; a plane is removed only
+2. optional removal of background planes (walls, tables): RANSAC (numpy, seeded: Open3D's multi-threaded
+   ``segment_plane`` is not repeatable run to run); a plane is removed only
    when it is big and the rest of the scene lies on its sensor side (so the appliance's own panels stay; see
    :func:`remove_dominant_planes`);
 3. normals at a small and a large radius (Open3D ``estimate_normals``), oriented towards the sensor
@@ -193,13 +194,63 @@ def _normals(pcd: o3d.geometry.PointCloud, radius: float, max_nn: int, origin: n
     return np.asarray(pcd.normals).copy()
 
 
+def ransac_plane(
+    points: np.ndarray,
+    distance: float,
+    iterations: int,
+    rng: np.random.Generator,
+    refine: bool = True,
+    score_points: int = 2000,
+) -> tuple[np.ndarray, float]:
+    """The plane with most inliers (``|n·p + d| < distance``) among ``iterations`` random 3-point hypotheses, refined
+    by a least-squares fit to its inliers: ``(unit normal, d)``.
+
+    Replaces Open3D's ``segment_plane``, whose multi-threaded RANSAC returns different planes from run to run even
+    with ``o3d.utility.random.seed`` set (measured on Open3D 0.20: 4 of 5 repeats differed on some scenes). Here
+    all hypotheses are drawn from ``rng`` up front and scored in one vectorised pass, so the result depends on the
+    seed only; ties go to the first hypothesis.
+    """
+    p = np.asarray(points, np.float64)
+    n_pts = len(p)
+    if n_pts < 3:
+        return np.array([0.0, 0.0, 1.0]), 0.0
+    tri = rng.integers(0, n_pts, (iterations, 3))  # (H, 3); repeated points give a zero normal and are dropped
+    a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+    normals = np.cross(b - a, c - a)
+    norm = np.linalg.norm(normals, axis=1)
+    ok = norm > 1e-12
+    if not ok.any():
+        return np.array([0.0, 0.0, 1.0]), float(-p[:, 2].mean())
+    normals, a = normals[ok] / norm[ok, None], a[ok]
+    ds = -np.sum(normals * a, axis=1)
+    # hypotheses are scored on ≤ score_points of the points (float32, no BLAS for these thin products: BLAS threads
+    # cost more than the work); the winner is refined on all of them
+    q = p[rng.choice(n_pts, score_points, replace=False)] if n_pts > score_points else p
+    q32, n32, d32 = q.astype(np.float32), normals.astype(np.float32), ds.astype(np.float32)
+    counts = np.zeros(len(normals), np.int64)
+    for lo in range(0, len(normals), 64):  # (64, N) distance blocks keep memory small
+        nb = n32[lo : lo + 64]
+        dist = nb[:, 0:1] * q32[None, :, 0] + nb[:, 1:2] * q32[None, :, 1] + nb[:, 2:3] * q32[None, :, 2]
+        counts[lo : lo + 64] = (np.abs(dist + d32[lo : lo + 64, None]) < distance).sum(axis=1)
+    best = int(np.argmax(counts))
+    n, d = normals[best], float(ds[best])
+    if refine:
+        inl = p[np.abs(p @ n + d) < distance]
+        if len(inl) >= 3:
+            centre = inl.mean(axis=0)
+            _, _, vt = np.linalg.svd(inl - centre, full_matrices=False)
+            m = vt[2] if float(vt[2] @ n) >= 0 else -vt[2]
+            n, d = m, float(-m @ centre)
+    return n, d
+
+
 def remove_dominant_planes(
     points: np.ndarray,
     config: SegmentationConfig,
     sensor_origin: np.ndarray | None = None,
     planes_out: list[tuple[np.ndarray, float]] | None = None,
 ) -> np.ndarray:
-    """(M,) bool mask of points NOT on a background plane (wall, table); RANSAC via Open3D ``segment_plane``.
+    """(M,) bool mask of points NOT on a background plane (wall, table), by RANSAC (:func:`ransac_plane`).
 
     The largest planes are found one after the other; a plane counts as background when it is big enough
     (``plane_min_fraction`` of the points, ``plane_min_extent`` wide) and at least ``plane_behind_fraction`` of the
@@ -212,7 +263,6 @@ def remove_dominant_planes(
     if not config.remove_planes:
         return keep
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
-    o3d.utility.random.seed(config.seed)
     rng = np.random.default_rng(config.seed)
     searchable = np.ones(len(points), bool)
     removed = 0
@@ -223,10 +273,7 @@ def remove_dominant_planes(
         if idx.size < 100:
             break
         sample = idx if idx.size <= config.plane_sample else rng.choice(idx, config.plane_sample, replace=False)
-        model, _ = _pcd(points[sample]).segment_plane(config.plane_distance, 3, config.plane_iterations)
-        normal = np.asarray(model[:3], np.float64)
-        scale = max(float(np.linalg.norm(normal)), 1e-12)
-        normal, d = normal / scale, float(model[3]) / scale
+        normal, d = ransac_plane(points[sample], config.plane_distance, config.plane_iterations, rng)
         if normal @ origin + d < 0:  # orient the plane's normal towards the sensor
             normal, d = -normal, -d
         signed = points @ normal + d
