@@ -15,12 +15,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-if str(REPO / "clients") not in sys.path:
-    sys.path.insert(0, str(REPO / "clients"))
-
-from dme_client import (  # noqa: E402
+from dme_client import (
     AsyncDMEClient,
     DMEClient,
     DMEConnectionError,
@@ -29,7 +24,9 @@ from dme_client import (  # noqa: E402
     ServiceUnavailableError,
     encode_cloud,
 )
-from dme_client.cli import main as cli_main  # noqa: E402
+from dme_client.cli import main as cli_main
+
+REPO = Path(__file__).resolve().parents[2]
 
 WP = [{"gripper": "open", "position": [0.1, 0.2, 0.3], "orientation": [0, 0, 0, 1]}] * 15
 HIT = {

@@ -10,20 +10,14 @@ from __future__ import annotations
 import asyncio
 import email.utils
 import shutil
-import sys
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
+import dme_client
 import httpx
 import numpy as np
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-if str(REPO / "clients") not in sys.path:
-    sys.path.insert(0, str(REPO / "clients"))
-
-from dme_client import (  # noqa: E402
+from dme_client import (
     AsyncDMEClient,
     BadGatewayError,
     BadRequestError,
@@ -32,35 +26,23 @@ from dme_client import (  # noqa: E402
     DMEServerError,
     DMETimeoutError,
     ForbiddenError,
-    GatewayTimeoutError,
     InternalServerError,
     NotFoundError,
     PayloadTooLargeError,
     RequestTimeoutError,
     ServiceUnavailableError,
-    TooManyRequestsError,
     UnauthorizedError,
     UnsupportedMediaTypeError,
     ValidationError,
 )
-from dme_client.client import _Req, retry_after_s  # noqa: E402
-from dme_client.errors import BY_STATUS, error_for  # noqa: E402
+from dme_client.client import _Req, retry_after_s
+from dme_client.errors import BY_STATUS, error_for
 
-EXPECTED = {
-    400: BadRequestError,
-    401: UnauthorizedError,
-    403: ForbiddenError,
-    404: NotFoundError,
-    408: RequestTimeoutError,
-    413: PayloadTooLargeError,
-    415: UnsupportedMediaTypeError,
-    422: ValidationError,
-    429: TooManyRequestsError,
-    500: InternalServerError,
-    502: BadGatewayError,
-    503: ServiceUnavailableError,
-    504: GatewayTimeoutError,
-}
+# the contract, written out independently of BY_STATUS (and each class exported by the package)
+NAMES = "BadRequest Unauthorized Forbidden NotFound RequestTimeout PayloadTooLarge UnsupportedMediaType Validation"
+NAMES += " TooManyRequests InternalServer BadGateway ServiceUnavailable GatewayTimeout"
+STATUSES = (400, 401, 403, 404, 408, 413, 415, 422, 429, 500, 502, 503, 504)
+EXPECTED = {s: getattr(dme_client, n + "Error") for s, n in zip(STATUSES, NAMES.split(), strict=True)}
 
 
 def counting(respond: Callable[[httpx.Request, int], httpx.Response]) -> tuple[httpx.MockTransport, list[float]]:
