@@ -8,6 +8,10 @@
 3. :func:`pretrain_h2_traj` — h2,τ: the trajectory branch duplicated with shared weights; the anchor is τ*_i,
    the positive τ_i ∈ T_{i,S}, the violator τ' ∈ T_{i,D} (the same loss-augmented hinge).
 The ``sda`` variant replaces 2 and 3 by denoising auto-encoders of h2,pl (input [h1_p, h1_l]) and h2,τ.
+
+With multiple segmentations (``dme.model.data``) every stage sees the extra pairs and their re-expressed demos, and
+stage 1's point-cloud auto-encoder also every candidate segment of the training scenes (``FoldData.pc_pretrain``);
+the h2,pl stages need an instruction per point cloud, so candidates without one are not in them.
 """
 
 from __future__ import annotations
@@ -80,9 +84,11 @@ def train_autoencoder(
 
 
 def pretrain_sda_first_layers(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator) -> None:
+    """pc1 on ``data.pc_pretrain`` (the training pairs' inputs, plus every candidate segment of the training scenes
+    with multiple segmentations), lang1 on the bags of words, traj1 on the training pool."""
     act = net.act
     train_autoencoder(
-        lambda x: act(net.pc1(x)), list(net.pc1.parameters()), data.pc, net.config.h1_pc, cfg, gen, "SDA pc"
+        lambda x: act(net.pc1(x)), list(net.pc1.parameters()), data.pc_pretrain, net.config.h1_pc, cfg, gen, "SDA pc"
     )
     train_autoencoder(
         lambda x: act(net.lang1(x)), list(net.lang1.parameters()), data.bow, net.config.h1_lang, cfg, gen, "SDA lang"

@@ -72,7 +72,7 @@ def validation_of(net: torch.nn.Module, data: FoldData) -> dict[str, float]:
         return {"val_accuracy": float("nan"), "val_dtw": float("nan")}
     net.eval()
     with torch.no_grad():
-        pick = torch.argmax(net(data.val_pc, data.val_bow, data.traj), dim=1)
+        pick = torch.argmax(net(data.val_pc, data.val_bow, data.val_traj), dim=1)
     d = data.val_delta[torch.arange(len(pick)), pick]
     return {"val_accuracy": 100.0 * float((d < ACCURACY_THRESHOLD).float().mean()), "val_dtw": float(d.mean())}
 
