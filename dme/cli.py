@@ -220,8 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--method",
         action="append",
         help="method name (repeatable): chance, oracle, lang-nn, grid-nn, lang-grid-nn, all-baselines, "
-        "dme, dme-no-pretrain, dme-sda, dme-lmnn, sung2015 (default: all-baselines; dme-no-multiseg is not "
-        "implemented yet: dme itself trains on expert segmentations only)",
+        "dme, dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015 (default: all-baselines; without "
+        "labelled scenes, e.g. the real pack, dme has no multiple segmentations either)",
     )
     ev.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
     ev.add_argument("--seed", type=int, default=0, help="seed of the validation split and of the methods")
