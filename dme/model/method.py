@@ -1,7 +1,7 @@
 """The DME variants and the Sung et al. 2015-style model as harness methods (``fit(split)``, ``predict``).
 
     from dme.model.method import make_method
-    m = make_method("dme")                                  # or dme-no-pretrain, dme-sda, dme-lmnn, sung2015
+    m = make_method("dme")                   # or dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015
     m = make_method("dme", **{"train.t_s": 5.0, "train.max_epochs": 10})
     m.fit(split); rows = m.predict(split, split.test_pairs)  # pool demo rows, argmax similarity
 
@@ -69,9 +69,9 @@ class DMEMethod:
 
 
 def make_method(name: str, **overrides: Any) -> DMEMethod:
-    """A harness method: ``name`` ∈ dme, dme-no-pretrain, dme-sda, dme-lmnn, sung2015; ``overrides`` are dotted
-    config keys (``**{"train.t_s": 5.0}``) or, for convenience, bare TrainConfig/ModelConfig field names
-    (``seed=1``, ``max_epochs=10``, ``progress=False``)."""
+    """A harness method: ``name`` ∈ dme, dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015;
+    ``overrides`` are dotted config keys (``**{"train.t_s": 5.0}``) or, for convenience, bare
+    TrainConfig/ModelConfig field names (``seed=1``, ``max_epochs=10``, ``progress=False``)."""
     base = RunConfig()
     dotted: dict[str, Any] = {}
     train_fields = set(base.train.__dataclass_fields__)
