@@ -295,6 +295,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     dme evaluate-segmentation                                  # segmentation + ranking success
     dme evaluate-segmentation --pointing-sigma 0.03            # with the simulated pointed 3D point
     dme evaluate-segmentation --end-to-end --fold 1            # + trajectory accuracy (trains a DME model per fold)
+    dme evaluate-segmentation --end-to-end --method dme-no-multiseg --out runs/seg-no-multiseg.json
     """
     import argparse
     import json
@@ -309,6 +310,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
     p.add_argument("--pointing-sigma", type=float, default=None, help="simulate pointing for identical parts (m)")
     p.add_argument("--end-to-end", action="store_true", help="also trajectory accuracy with a DME model per fold")
+    p.add_argument("--method", default="dme", help="the model of --end-to-end: dme (default), dme-no-multiseg, ...")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="JSON report path (default runs/segmentation-DATASET.json)")
     args = p.parse_args(argv)
@@ -317,7 +319,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"dataset {ds.name!r} has no labelled scenes; Table II needs the synthetic set", file=sys.stderr)
         return 2
     folds = args.fold or ds.fold_numbers
-    predict = fold_predictors(ds, folds, args.seed) if args.end_to_end else None
+    predict = fold_predictors(ds, folds, args.seed, args.method) if args.end_to_end else None
     report = segmentation_report(ds, folds=folds, predict=predict, pointing_sigma=args.pointing_sigma)
     print(report_markdown(report))
     out = Path(args.out or f"runs/segmentation-{ds.name}.json")
