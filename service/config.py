@@ -12,6 +12,7 @@
 | ``DME_MAX_POINTS`` | 2,000,000 | points per cloud (scene or part); more → 413 |
 | ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
 | ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
+| ``DME_EMBED_PRECISION`` | ``fp32`` | query embedding (Φ_PL): ``fp32``, ``bf16`` or ``int8``; library stays fp32 (*) |
 | ``DME_SEGMENTATION_WORKERS`` | 1 | threads for Open3D/segmentation and input preparation |
 | ``DME_BATCH_MAX_SIZE`` / ``DME_BATCH_MAX_DELAY_MS`` | 64 / 2.0 | micro-batching: max batch, max wait (ms) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
@@ -19,6 +20,10 @@
 | ``DME_CORS_ORIGINS`` | ``[]`` | JSON list of allowed origins; CORS is off when empty |
 | ``DME_MODEL_LOADER`` | unset | ``module:function`` loading the model dir (tests: a stand-in model) |
 | ``DME_ENVIRONMENT`` | ``development`` | ``production`` refuses a wildcard CORS origin with an API key |
+
+(*) ``bf16`` only on CPUs with native bfloat16 (AVX512-BF16 / AMX), ``int8`` = torch dynamic quantisation; a
+precision the CPU or the model cannot run refuses the artifact (``/readyz`` says why), never a silent fallback.
+``/v1/index`` shows the precision in use. Agreement with fp32 and speed: docs/benchmarks.md, "Inference speed".
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ class Settings(BaseSettings):
     top_k_cap: int = Field(10, ge=1, le=1000)
     torch_threads: int = Field(1, ge=1)
     faiss_threads: int = Field(1, ge=1)
+    embed_precision: Literal["fp32", "bf16", "int8"] = "fp32"  # dme.model.checkpoint.PRECISIONS
     segmentation_workers: int = Field(1, ge=1)
     batch_max_size: int = Field(64, ge=1)
     batch_max_delay_ms: float = Field(2.0, ge=0.0)

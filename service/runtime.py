@@ -52,7 +52,7 @@ class Runtime:
         if self.model_loader is None and self.settings.model_loader:
             self.model_loader = resolve_loader(self.settings.model_loader)
         self.in_flight = 0  # inference requests being served (counted by the routes)
-        self.holder = ArtifactHolder(self.model_loader)
+        self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision)
         self.holder.on_swap = self._on_swap
         # one thread runs every embedding + search batch (torch/FAISS use their own pinned pools inside it)
         self.compute_executor = ThreadPoolExecutor(1, thread_name_prefix="dme-compute")

@@ -86,6 +86,7 @@ class IndexOut(BaseModel):
     dataset: dict[str, object]
     packages: dict[str, str]
     segments: bool
+    embed_precision: str = "fp32"  # DME_EMBED_PRECISION in use for the query embedding
 
 
 class HealthOut(BaseModel):

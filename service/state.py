@@ -4,6 +4,10 @@
 loads and warms the new artifact beside the old one (on a worker thread), then swaps the reference in a single
 assignment; requests that already took the old reference finish on it (it is freed when the last one drops
 it). A bad artifact raises :class:`~index_builder.artifact.ArtifactError` and the old one keeps serving.
+
+``ArtifactHolder(loader, precision="bf16")`` (the service passes ``DME_EMBED_PRECISION``) runs every loaded
+model's query embedding at that precision (``LoadedModel.set_precision``); a precision the CPU or the model cannot
+run is an ``ArtifactError`` (the artifact is refused, never silently served at another precision).
 """
 
 from __future__ import annotations
@@ -15,8 +19,24 @@ from pathlib import Path
 
 import numpy as np
 
-from index_builder.artifact import Artifact, ModelLoader, load_artifact
+from index_builder.artifact import Artifact, ArtifactError, ModelLoader, load_artifact
 from index_builder.inputs import trajectory_embeddings
+
+
+def apply_precision(artifact: Artifact, precision: str) -> None:
+    """Set the query-embedding precision of ``artifact.model``; recorded in ``artifact.extras["embed_precision"]``."""
+    model = artifact.model
+    if precision != "fp32":
+        if not callable(getattr(model, "set_precision", None)):
+            raise ArtifactError(
+                f"{artifact.path}: DME_EMBED_PRECISION={precision}, but the model ({type(model).__name__}) has no "
+                "reduced-precision mode; use fp32"
+            )
+        try:
+            model.set_precision(precision)
+        except (ValueError, TypeError) as exc:
+            raise ArtifactError(f"{artifact.path}: DME_EMBED_PRECISION={precision} refused: {exc}") from exc
+    artifact.extras["embed_precision"] = str(getattr(model, "precision", precision))
 
 
 def warm_up(artifact: Artifact) -> None:
@@ -29,8 +49,9 @@ def warm_up(artifact: Artifact) -> None:
 
 
 class ArtifactHolder:
-    def __init__(self, model_loader: ModelLoader | None = None) -> None:
+    def __init__(self, model_loader: ModelLoader | None = None, precision: str = "fp32") -> None:
         self.model_loader = model_loader
+        self.precision = precision
         self._current: Artifact | None = None
         self._lock = asyncio.Lock()
         self.last_error: str | None = None
@@ -46,6 +67,7 @@ class ArtifactHolder:
 
     def load_sync(self, path: Path | str) -> Artifact:
         art = load_artifact(path, self.model_loader)
+        apply_precision(art, self.precision)
         warm_up(art)
         return art
 

@@ -30,4 +30,5 @@ async def get_index(art: ArtifactDep) -> dict[str, Any]:
         "dataset": m.get("dataset", {}),
         "packages": m.get("packages", {}),
         "segments": art.segments is not None,
+        "embed_precision": art.extras.get("embed_precision", "fp32"),
     }
