@@ -75,7 +75,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (DMEError, OSError, ValueError) as exc:
         print(f"dme-client: {exc}", file=sys.stderr)
         return 1
-    print(json.dumps(_jsonable(out), indent=1))
+    try:
+        print(json.dumps(_jsonable(out), indent=1), flush=True)
+    except BrokenPipeError:  # `dme-client ... | head`: the reader left, which is not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -192,3 +192,24 @@ def test_client_imports_neither_torch_nor_open3d() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO / "clients"
     ).stdout
     assert out.strip() == "[]"
+
+
+def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path: Path) -> None:
+    """``dme-client ... | head -c 10``: no traceback, exit 0 (a mock server answers with a large JSON body)."""
+    code = (
+        "import httpx, sys\n"
+        "from dme_client import cli, client\n"
+        "doc = {'artifact_version': 'v', 'format_version': 1, 'created_utc': None, 'path': 'p', 'counts': {},\n"
+        "       'index': {}, 'dataset': {'pad': 'x' * 1_000_000}, 'packages': {}, 'segments': False}\n"
+        "orig = client.DMEClient.__init__\n"
+        "def init(self, base_url, transport=None, **kw):\n"
+        "    orig(self, base_url, transport=httpx.MockTransport(lambda r: httpx.Response(200, json=doc)), **kw)\n"
+        "client.DMEClient.__init__ = init\n"
+        "cli.DMEClient = client.DMEClient\n"
+        "sys.exit(cli.main(['index']))\n"
+    )
+    cmd = f'{sys.executable} -c "$CODE" | head -c 10 >/dev/null; exit ${{PIPESTATUS[0]}}'
+    env = {"CODE": code, "PATH": "/usr/bin:/bin", "PYTHONPATH": str(REPO / "clients")}
+    r = subprocess.run(["bash", "-c", cmd], env=env, capture_output=True, text=True, timeout=60)
+    assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
+    assert r.returncode == 0
