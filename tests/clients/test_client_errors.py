@@ -2,7 +2,7 @@
 carrying the server's message; retries only on connection failures, 503 and 429 (honouring ``Retry-After``).
 Mock transports for the policy, a real uvicorn process for the server's own answers.
 
-    pytest tests/clients/test_errors.py
+    pytest tests/clients/test_client_errors.py
 """
 
 from __future__ import annotations
