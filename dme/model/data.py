@@ -135,7 +135,7 @@ class DatasetExtras:
             self._pc[key] = np.stack(rows).astype(np.float32) if rows else np.zeros((0, dim), np.float32)
         return self._pc[key]
 
-    def candidate_features(self, ds: Dataset, mode: str, use_scene: bool) -> np.ndarray:
+    def candidate_features(self, ds: Dataset, mode: str, use_scene: bool, progress: bool = False) -> np.ndarray:
         """(C, D_p) inputs of every candidate: compact grids (its scene as context when ``use_scene``) or, in
         ``coarse`` mode, the 10³ grid of its points."""
         key = (mode, use_scene)
@@ -147,8 +147,41 @@ class DatasetExtras:
                 grids = [coarse_grid(p).reshape(-1) for p in pts]
                 self._cand[key] = np.stack(grids).astype(np.float32) if grids else np.zeros((0, 1000), np.float32)
             else:
-                self._cand[key] = self.ms.pretraining_grids(ds, with_scene=use_scene)
+                self._cand[key] = _cached_grids(ds, self.ms, use_scene, progress)
         return self._cand[key]
+
+
+def _cached_grids(ds: Dataset, ms: MultipleSegmentations, use_scene: bool, progress: bool) -> np.ndarray:
+    """``ms.pretraining_grids`` (~0.1 s of CPU a candidate) cached as .npy beside the segmentation cache, keyed by
+    the segmentation, ``use_scene`` and the source of the grid code."""
+    import hashlib
+    import os
+    import tempfile
+    from pathlib import Path
+
+    import dme.grids
+    import dme.grids_sparse
+    from dme.segmentation.candidates import SegmentationConfig
+    from dme.segmentation.multiple import cache_key, default_cache_dir
+
+    h = hashlib.sha256(f"{cache_key(ds, SegmentationConfig())}|{use_scene}|{len(ms.candidate_points)}".encode())
+    for mod in (dme.grids, dme.grids_sparse):
+        h.update(Path(str(mod.__file__)).read_bytes())
+    path = default_cache_dir() / f"grids-{h.hexdigest()}.npy"
+    if path.is_file():
+        try:
+            arr = np.load(path, allow_pickle=False)
+            if arr.shape == (len(ms.candidate_points), 2000):
+                return arr
+        except (OSError, ValueError):
+            pass
+    arr = ms.pretraining_grids(ds, with_scene=use_scene, progress=progress)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "wb") as f:
+        np.save(f, arr, allow_pickle=False)
+    os.replace(tmp, path)
+    return arr
 
 
 _EXTRAS: dict[str, DatasetExtras] = {}
@@ -202,7 +235,7 @@ def _fold_extras(
     pairs = [ms.extra_pairs[i] for i in with_demos]
     pc_all = ex.pair_features(ds, mode, cfg.use_scene)
     cand_sel = [i for i, o in enumerate(ms.candidate_objects) if o in train_objects]
-    cand_raw = ex.candidate_features(ds, mode, cfg.use_scene)[cand_sel]
+    cand_raw = ex.candidate_features(ds, mode, cfg.use_scene, cfg.progress)[cand_sel]
     fx = _FoldExtras(
         pair_ids=[p.pair_id for p in pairs],
         origin={p.pair_id: ms.origin[p.pair_id] for p in pairs},

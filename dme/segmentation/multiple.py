@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from dme.data.dataset import Dataset
 from dme.data.types import Demonstration, Pair, Part, Scene
@@ -59,15 +60,15 @@ class MultipleSegmentations:
     candidate_indices: list[np.ndarray] = field(default_factory=list)  # scene rows of each candidate
     extra_indices: dict[int, np.ndarray] = field(default_factory=dict)  # extra pair id → its candidate's scene rows
 
-    def pretraining_grids(self, ds: Dataset, with_scene: bool = True) -> np.ndarray:
+    def pretraining_grids(self, ds: Dataset, with_scene: bool = True, progress: bool = False) -> np.ndarray:
         """(n, 2000) compact grids of every candidate (``dme.grids.compact_grids``), with the scene's other points
         and the sensor in the candidate's frame as context when ``with_scene`` — inputs for SDA pre-training
         (built like a training pair's input, :func:`candidate_input`)."""
         out = np.zeros((len(self.candidate_points), 2000), np.float32)
         rows = self.candidate_indices or [None] * len(self.candidate_points)
-        for i, (pts, oid, T, idx) in enumerate(
-            zip(self.candidate_points, self.candidate_objects, self.candidate_frames, rows, strict=True)
-        ):
+        items = zip(self.candidate_points, self.candidate_objects, self.candidate_frames, rows, strict=True)
+        bar = tqdm(items, total=len(out), desc="candidate grids", disable=not progress, leave=False)
+        for i, (pts, oid, T, idx) in enumerate(bar):
             scene = ds.scenes.get(oid) if with_scene else None
             out[i] = candidate_input(pts, T, scene, idx)
         return out
