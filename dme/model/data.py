@@ -160,13 +160,12 @@ def _cached_grids(ds: Dataset, ms: MultipleSegmentations, use_scene: bool, progr
     from pathlib import Path
 
     import dme.grids
-    import dme.grids_sparse
     from dme.segmentation.candidates import SegmentationConfig
     from dme.segmentation.multiple import cache_key, default_cache_dir
 
     h = hashlib.sha256(f"{cache_key(ds, SegmentationConfig())}|{use_scene}|{len(ms.candidate_points)}".encode())
-    for mod in (dme.grids, dme.grids_sparse):
-        h.update(Path(str(mod.__file__)).read_bytes())
+    for src in sorted(Path(str(dme.grids.__file__)).parent.glob("grids*.py")):  # the grid code, whatever its layout
+        h.update(src.read_bytes())
     path = default_cache_dir() / f"grids-{h.hexdigest()}.npy"
     if path.is_file():
         try:
