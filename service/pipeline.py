@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import asyncio
 import time
+import weakref
 from collections.abc import Sequence
 from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
+import orjson
 
 from dme.data.types import Trajectory
 from dme.language import tokenize
@@ -47,31 +49,80 @@ def waypoints_json(traj: Trajectory) -> list[dict[str, Any]]:
     return traj.to_dicts()
 
 
+class HitCache:
+    """Per artifact, the pre-serialised parts of the response records (``orjson.Fragment``): each library
+    trajectory's source and its 15 waypoints in the part frame, and in the scene frame for the most recently used
+    frames (the identity of a part request without ``frame`` is always one of them). Used on the event loop only."""
+
+    MAX_SCENE = 4096  # (row, frame) entries kept; the oldest half is dropped when full
+
+    def __init__(self, artifact: Artifact) -> None:
+        self.artifact = artifact
+        self.part: dict[int, tuple[orjson.Fragment, orjson.Fragment]] = {}
+        self.scene: dict[tuple[int, bytes], orjson.Fragment] = {}
+
+    def record(self, row: int) -> tuple[orjson.Fragment, orjson.Fragment]:
+        """(source, waypoints_part) JSON of library row ``row``."""
+        hit = self.part.get(row)
+        if hit is None:
+            entry = self.artifact.library.entries[row]
+            source = {"object_id": entry.object_id, "part_name": entry.part_name, "instruction": entry.instruction}
+            traj = self.artifact.library.normalized_trajectory(row)
+            hit = (orjson.Fragment(orjson.dumps(source)), orjson.Fragment(orjson.dumps(waypoints_json(traj))))
+            self.part[row] = hit
+        return hit
+
+    def scene_waypoints(self, row: int, frame: np.ndarray) -> orjson.Fragment:
+        key = (row, np.ascontiguousarray(frame, np.float64).tobytes())
+        hit = self.scene.get(key)
+        if hit is None:
+            traj = self.artifact.library.normalized_trajectory(row)
+            hit = orjson.Fragment(orjson.dumps(waypoints_json(transform(traj, frame))))
+            if len(self.scene) >= self.MAX_SCENE:
+                for old in list(self.scene)[: self.MAX_SCENE // 2]:
+                    del self.scene[old]
+            self.scene[key] = hit
+        return hit
+
+
+_HIT_CACHES: weakref.WeakKeyDictionary[Artifact, HitCache] = weakref.WeakKeyDictionary()
+
+
+def hit_cache(artifact: Artifact) -> HitCache:
+    cache = _HIT_CACHES.get(artifact)
+    if cache is None:
+        cache = _HIT_CACHES[artifact] = HitCache(artifact)
+    return cache
+
+
 def trajectory_hits(artifact: Artifact, scores: np.ndarray, ids: np.ndarray, frame: np.ndarray) -> list[dict[str, Any]]:
-    """Response records of the retrieved trajectories, 15 waypoints in the part and in the scene frame."""
+    """Response records of the retrieved trajectories, 15 waypoints in the part and in the scene frame (the
+    waypoint lists and the source are ``orjson.Fragment``: serialise the document with :func:`dumps`)."""
     lib = artifact.library
+    cache = hit_cache(artifact)
     out = []
     for s, i in zip(scores.tolist(), ids.tolist(), strict=True):
         if i < 0:
             continue
         row = lib.row_of[int(i)]
-        entry = lib.entries[row]
-        traj = lib.normalized_trajectory(row)
+        source, part_wps = cache.record(row)
         out.append(
             {
                 "id": int(i),
                 "score": float(s),
-                "demo_id": entry.demo_id,
-                "source": {
-                    "object_id": entry.object_id,
-                    "part_name": entry.part_name,
-                    "instruction": entry.instruction,
-                },
-                "waypoints_part": waypoints_json(traj),
-                "waypoints_scene": waypoints_json(transform(traj, frame)),
+                "demo_id": lib.entries[row].demo_id,
+                "source": source,
+                "waypoints_part": part_wps,
+                "waypoints_scene": cache.scene_waypoints(row, frame),
             }
         )
     return out
+
+
+def dumps(doc: Any) -> bytes:
+    """The compact UTF-8 JSON of a response document (orjson: the same values as ``json.dumps``; it writes
+    NaN/inf as null where Starlette's JSONResponse would fail the request)."""
+    return orjson.dumps(doc)
 
 
 def confidence(scores: np.ndarray) -> dict[str, float | None]:

@@ -1,4 +1,8 @@
-"""Dependency aliases that keep routes short (and overridable in tests via ``app.dependency_overrides``)."""
+"""Dependency aliases that keep routes short (and overridable in tests via ``app.dependency_overrides``).
+
+They are ``async def`` on purpose: FastAPI runs a plain ``def`` dependency in its thread pool, a thread hop per
+dependency per request (the part route had four), which cost more CPU than the dependencies themselves.
+"""
 
 from __future__ import annotations
 
@@ -15,21 +19,21 @@ from service.config import Settings
 from service.runtime import Runtime
 
 
-def get_runtime(request: Request) -> Runtime:
+async def get_runtime(request: Request) -> Runtime:
     return request.app.state.runtime
 
 
 RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
 
 
-def get_settings(runtime: RuntimeDep) -> Settings:
+async def get_settings(runtime: RuntimeDep) -> Settings:
     return runtime.settings
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-def get_artifact(runtime: RuntimeDep) -> Artifact:
+async def get_artifact(runtime: RuntimeDep) -> Artifact:
     """The artifact this request will use from start to end (a reload swaps only later requests)."""
     art = runtime.holder.current
     if art is None:
@@ -46,11 +50,11 @@ class ModelHandle:
     version: str
 
 
-def get_model(art: ArtifactDep) -> ModelHandle:
+async def get_model(art: ArtifactDep) -> ModelHandle:
     return ModelHandle(art.model, art.version)
 
 
-def get_index(art: ArtifactDep) -> faiss.Index:
+async def get_index(art: ArtifactDep) -> faiss.Index:
     return art.index
 
 
@@ -71,14 +75,14 @@ def _presented_key(request: Request) -> str | None:
     return key
 
 
-def require_inference_key(request: Request, settings: SettingsDep) -> None:
+async def require_inference_key(request: Request, settings: SettingsDep) -> None:
     if settings.api_key is not None and not _key_matches(_presented_key(request), settings.api_key):
         raise HTTPException(
             401, "missing or wrong API key; send header X-API-Key", headers={"WWW-Authenticate": "ApiKey"}
         )
 
 
-def require_admin_key(request: Request, settings: SettingsDep) -> None:
+async def require_admin_key(request: Request, settings: SettingsDep) -> None:
     if settings.admin_api_key is None:
         raise HTTPException(403, "admin routes are disabled; set DME_ADMIN_API_KEY to enable them")
     if not _key_matches(_presented_key(request), settings.admin_api_key):

@@ -8,11 +8,11 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, Request
-from fastapi.responses import JSONResponse
+from fastapi.responses import Response
 
 from service.api.deps import ArtifactDep, InferenceAuth, RuntimeDep
 from service.payloads import CONTENT_TYPES, parse_cloud_request
-from service.pipeline import Timer, infer_part, infer_scene
+from service.pipeline import Timer, dumps, infer_part, infer_scene
 from service.schemas import ErrorOut, PartInferenceOut, SceneInferenceOut
 
 router = APIRouter(prefix="/v1", tags=["inference"], dependencies=[InferenceAuth])
@@ -61,7 +61,7 @@ _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code i
     responses=_ERRORS,
     openapi_extra=_body(scene=False),
 )
-async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
+async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> Response:
     s = runtime.settings
     timer = Timer()
     runtime.in_flight += 1
@@ -74,7 +74,7 @@ async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactD
     finally:
         runtime.in_flight -= 1
     runtime.metrics.observe_stages(doc["timings_ms"])
-    return JSONResponse(doc)
+    return Response(dumps(doc), media_type="application/json")
 
 
 @router.post(
@@ -84,7 +84,7 @@ async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactD
     responses=_ERRORS,
     openapi_extra=_body(scene=True),
 )
-async def infer_scene_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> JSONResponse:
+async def infer_scene_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> Response:
     s = runtime.settings
     timer = Timer()
     runtime.in_flight += 1
@@ -105,4 +105,4 @@ async def infer_scene_route(request: Request, runtime: RuntimeDep, art: Artifact
     finally:
         runtime.in_flight -= 1
     runtime.metrics.observe_stages(doc["timings_ms"])
-    return JSONResponse(doc)
+    return Response(dumps(doc), media_type="application/json")
