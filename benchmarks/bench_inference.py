@@ -1,125 +1,231 @@
 """Inference speed: embedding + search per query over a pool of 962 trajectories (the paper's first test fold),
-at batch 1 and batch 256, against the paper's 0.0135 ms (GTX Titan X) and the Sung-2015-style network that scores
-every pool trajectory for every query (``dme.model.sung2015.score_all``), timed in the same run.
+at batch 1 and batch 256, at each query-embedding precision and thread configuration, against the paper's
+0.0135 ms (GTX Titan X) and the Sung-2015-style network that scores every pool trajectory for every query
+(``dme.model.sung2015.score_all``, float32), timed in the same run.
 
     python benchmarks/bench_inference.py                       # random weights of the paper's layer sizes
-    python benchmarks/bench_inference.py --checkpoint runs/default-checkpoint --threads 1
+    python benchmarks/bench_inference.py --checkpoint runs/default-checkpoint --precision all --threads all
+    python benchmarks/bench_inference.py --checkpoint runs/default-checkpoint --precision fp32 --threads 1
 
-As in the paper, input preparation (grids, bag of words) is excluded: the inputs are ready in memory. Every
-timing is the mean over the stated number of queries after a warm-up.
+``--precision``: fp32, bf16, int8 (``LoadedModel.set_precision``; the pool is embedded in fp32) or ``all`` (those
+this CPU runs natively). ``--threads``: a comma list of configurations, each timed in its own child process (so
+that OpenMP environment variables take effect):
+
+* ``1``          1 torch + 1 FAISS thread (the service default)
+* ``2``          2 torch + 2 FAISS threads
+* ``2t``         2 torch threads, 1 FAISS thread
+* ``2-passive``  as ``2t``, with ``OMP_WAIT_POLICY=PASSIVE`` (idle OpenMP threads sleep instead of spinning)
+* ``split``      two Python worker threads × 1 intra-op thread, each embedding + searching half of every batch
+* ``pipe``       two Python worker threads × 1 intra-op thread, each running whole batches (two concurrent
+                 callers: the throughput of two compute workers)
+
+As in the paper, input preparation (grids, bag of words) is excluded: the inputs are ready in memory. Each figure
+is the median over ``--repeats`` (≥ 5) timed repeats after a warm-up; wall µs/query is the throughput figure,
+process CPU µs/query (all threads) the load-insensitive cost.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import subprocess
+import sys
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
 
-import faiss
 import numpy as np
-import torch
-
-from dme.model.config import ModelConfig
-from dme.model.network import DMENetwork
-from dme.model.sung2015 import Sung2015Network, score_all
 
 PAPER_DME_MS = 0.0135
 PAPER_SUNG_MS = 2.3206
+THREAD_CONFIGS: dict[str, dict[str, Any]] = {
+    "1": {"torch": 1, "faiss": 1, "workers": 1, "env": {}},
+    "2": {"torch": 2, "faiss": 2, "workers": 1, "env": {}},
+    "2t": {"torch": 2, "faiss": 1, "workers": 1, "env": {}},
+    "2-passive": {"torch": 2, "faiss": 1, "workers": 1, "env": {"OMP_WAIT_POLICY": "PASSIVE"}},
+    "split": {"torch": 1, "faiss": 1, "workers": 2, "mode": "split", "env": {}},
+    "pipe": {"torch": 1, "faiss": 1, "workers": 2, "mode": "pipe", "env": {}},
+}
 
 
-def per_query_us(fn: Callable[[int], None], n_queries: int, batch: int) -> tuple[float, float]:
-    """(wall, process CPU) µs per query. With one thread, CPU time is the less load-sensitive figure on a
-    shared machine (it excludes time the process waited for a core)."""
-    fn(0)  # warm-up
-    t0, c0 = time.perf_counter(), time.process_time()
-    done = 0
-    i = 0
-    while done < n_queries:
-        fn(i)
-        done += batch
-        i += 1
-    return (time.perf_counter() - t0) / done * 1e6, (time.process_time() - c0) / done * 1e6
+def median_per_query_us(run: Callable[[], int], repeats: int) -> tuple[float, float]:
+    """Median (wall, process CPU) µs per query over ``repeats`` calls of ``run`` (which returns its query count),
+    after one warm-up call."""
+    run()
+    walls, cpus = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        n = run()
+        walls.append((time.perf_counter() - t0) / n * 1e6)
+        cpus.append((time.process_time() - c0) / n * 1e6)
+    return float(np.median(walls)), float(np.median(cpus))
+
+
+def child(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Time one thread configuration (this process) for every precision; returns the rows."""
+    import faiss
+    import torch
+
+    from dme.model.checkpoint import LoadedModel, load_checkpoint
+    from dme.model.config import ModelConfig, RunConfig
+    from dme.model.network import DMENetwork
+    from dme.model.sung2015 import Sung2015Network, score_all
+
+    cfg_t = THREAD_CONFIGS[args.child]
+    torch.set_num_threads(cfg_t["torch"])
+    faiss.omp_set_num_threads(cfg_t["faiss"])
+    rng = np.random.default_rng(0)
+    if args.checkpoint:
+        model = load_checkpoint(args.checkpoint)
+    else:
+        from dme.language import Vocabulary
+        from dme.model.inputs import Normalization
+
+        run_cfg = RunConfig()
+        vocab = Vocabulary(("<unk>", *(f"w{i}" for i in range(run_cfg.model.lang_dim - 1))))
+        norm = Normalization("compact", 1.0, np.zeros(150, np.float32), np.ones(150, np.float32))
+        model = LoadedModel(DMENetwork(ModelConfig()).eval(), run_cfg, vocab, norm, {}, Path("."))
+    cfg = model.config.model
+    pool = rng.standard_normal((args.pool, cfg.traj_dim), dtype=np.float32)
+    pool_z = model.embed_trajectories(pool)  # fp32 library
+    index = faiss.IndexIDMap(faiss.IndexFlatIP(pool_z.shape[1]))
+    index.add_with_ids(pool_z, np.arange(args.pool, dtype=np.int64))
+    n = 10240
+    pc = rng.random((n, cfg.pc_dim), dtype=np.float32)
+    bow = (rng.random((n, cfg.lang_dim)) < 0.02).astype(np.float32)
+    workers = cfg_t["workers"]
+    mode = cfg_t.get("mode", "")
+    ex = ThreadPoolExecutor(workers) if workers > 1 else None
+
+    def one(a: int, b: int, search: bool) -> None:
+        z = model.embed_pairs(pc[a : a + b], bow[a : a + b])
+        if search:
+            index.search(z, 1)
+
+    def batches(b: int, search: bool, n_queries: int) -> Callable[[], int]:
+        starts = [(i * b) % (n - b + 1) for i in range(max(1, n_queries // b))]
+
+        def serial(ss: list[int]) -> None:
+            for a in ss:
+                one(a, b, search)
+
+        def run() -> int:
+            if ex is None:
+                serial(starts)
+            elif mode == "pipe":
+                futs = [ex.submit(serial, starts[w::workers]) for w in range(workers)]
+                for f in futs:
+                    f.result()
+            else:  # split each batch across the workers
+                h = b // workers
+                for a in starts:
+                    futs = [ex.submit(one, a + w * h, h, search) for w in range(workers)]
+                    for f in futs:
+                        f.result()
+            return len(starts) * b
+
+        return run
+
+    rows: list[dict[str, Any]] = []
+    for precision in args.precisions:
+        model.set_precision(precision)
+        for b in (1, 256):
+            if b == 1 and mode == "split":
+                continue
+            q = args.queries if b == 1 else 10240
+            embed = median_per_query_us(batches(b, False, q), args.repeats)
+            total = median_per_query_us(batches(b, True, q), args.repeats)
+            rows.append(dict(threads=args.child, precision=precision, batch=b, what="dme", wall=total[0],
+                             cpu=total[1], embed_wall=embed[0], embed_cpu=embed[1]))  # fmt: skip
+    model.set_precision("fp32")
+    if args.sung_queries > 0 and workers == 1:
+        sung = Sung2015Network(cfg)
+        sung.eval()
+        for b in (1, 256):
+            reps = max(1, args.sung_queries // b)
+            pcs, bows = pc[:b], bow[:b]
+
+            def run_sung(pcs: np.ndarray = pcs, bows: np.ndarray = bows, reps: int = reps) -> int:
+                for _ in range(reps):
+                    np.argmax(score_all(sung, pcs, bows, pool), axis=1)
+                return reps * len(pcs)
+
+            w, c = median_per_query_us(run_sung, args.repeats)
+            rows.append(dict(threads=args.child, precision="fp32", batch=b, what="sung", wall=w, cpu=c))
+    if ex is not None:
+        ex.shutdown()
+    return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", default=None, help="a DME checkpoint (default: random weights, paper sizes)")
     ap.add_argument("--pool", type=int, default=962)
-    ap.add_argument("--queries", type=int, default=10_000, help="queries timed at batch 1 (paper: 10,000 runs)")
-    ap.add_argument("--threads", type=int, default=1, help="torch and FAISS threads")
-    ap.add_argument("--sung-queries", type=int, default=200)
+    ap.add_argument("--queries", type=int, default=2000, help="queries per repeat at batch 1 (batch 256: 10,240)")
+    ap.add_argument("--repeats", type=int, default=5, help="timed repeats per figure; the median is reported")
+    ap.add_argument("--precision", default="fp32", help="fp32 | bf16 | int8 | a comma list | all")
+    ap.add_argument("--threads", default="1", help=f"comma list of {', '.join(THREAD_CONFIGS)} | all")
+    ap.add_argument("--sung-queries", type=int, default=256, help="queries per repeat for Sung-2015 (0: skip)")
+    ap.add_argument("--json", default=None, help="also write the rows to this file")
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--precisions", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    faiss.omp_set_num_threads(args.threads)
-    rng = np.random.default_rng(0)
+    if args.repeats < 1:
+        ap.error("--repeats must be ≥ 1")
+    if args.child:
+        args.precisions = args.precisions.split(",")
+        print(json.dumps(child(args)))
+        return
 
-    if args.checkpoint:
-        from dme.model.checkpoint import load_checkpoint
+    from dme.model.checkpoint import PRECISIONS, bf16_supported, int8_supported
 
-        net = load_checkpoint(args.checkpoint).network
-        cfg = net.config
-        source = f"checkpoint {args.checkpoint}"
-    else:
-        cfg = ModelConfig()
-        net = DMENetwork(cfg)
-        source = "random weights"
-    net.eval()
-    n_params = sum(p.numel() for p in net.parameters())
-    pool = rng.standard_normal((args.pool, cfg.traj_dim), dtype=np.float32)
-    with torch.no_grad():
-        pool_z = net.embed_traj(torch.as_tensor(pool)).numpy()
-    index = faiss.IndexIDMap(faiss.IndexFlatIP(pool_z.shape[1]))
-    index.add_with_ids(pool_z, np.arange(args.pool, dtype=np.int64))
-    n = max(args.queries, 256)
-    pc = rng.random((n, cfg.pc_dim), dtype=np.float32)
-    bow = (rng.random((n, cfg.lang_dim)) < 0.02).astype(np.float32)
-    pc_t, bow_t = torch.as_tensor(pc), torch.as_tensor(bow)
+    native = {"fp32": True, "bf16": bf16_supported(), "int8": int8_supported()}
+    wanted = list(PRECISIONS) if args.precision == "all" else args.precision.split(",")
+    for p in wanted:
+        if p not in PRECISIONS:
+            ap.error(f"--precision {p}: expected one of {', '.join(PRECISIONS)} or all")
+    skipped = [p for p in wanted if not native[p]]
+    precisions = [p for p in wanted if native[p]]
+    configs = list(THREAD_CONFIGS) if args.threads == "all" else args.threads.split(",")
+    for c in configs:
+        if c not in THREAD_CONFIGS:
+            ap.error(f"--threads {c}: expected one of {', '.join(THREAD_CONFIGS)} or all")
+    rows: list[dict[str, Any]] = []
+    load_before = os.getloadavg()
+    for c in configs:
+        env = {**os.environ, **THREAD_CONFIGS[c]["env"], "OMP_NUM_THREADS": str(THREAD_CONFIGS[c]["faiss"])}
+        cmd = [sys.executable, __file__, "--child", c, "--precisions", ",".join(precisions), "--pool",
+               str(args.pool), "--queries", str(args.queries), "--repeats", str(args.repeats), "--sung-queries",
+               str(args.sung_queries)] + (["--checkpoint", args.checkpoint] if args.checkpoint else [])  # fmt: skip
+        print(f"# timing thread configuration {c} ...", file=sys.stderr, flush=True)
+        out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+        rows += json.loads(out.strip().splitlines()[-1])
+    load_after = os.getloadavg()
 
-    def dme_batch(b: int, search: str) -> Callable[[int], None]:
-        def run(i: int) -> None:
-            a = (i * b) % (n - b + 1)
-            with torch.no_grad():
-                z = net.embed_pl(pc_t[a : a + b], bow_t[a : a + b]).numpy()
-            if search == "faiss":
-                index.search(z, 1)
-            elif search == "numpy":
-                np.argmax(z @ pool_z.T, axis=1)
+    import faiss
+    import torch
 
-        return run
-
-    rows = []
-    for b in (1, 256):
-        q = args.queries if b == 1 else max(args.queries, 256 * 40)
-        embed = per_query_us(dme_batch(b, "none"), q, b)
-        total = per_query_us(dme_batch(b, "faiss"), q, b)
-        numpy_total = per_query_us(dme_batch(b, "numpy"), q, b)
-        rows.append((f"DME embed + FAISS IndexFlatIP top-1, batch {b}", *total, f"embed alone {embed[1]:.1f} µs CPU"))
-        rows.append((f"DME embed + numpy argmax, batch {b}", *numpy_total, ""))
-
-    sung = Sung2015Network(cfg)
-    sung.eval()
-    sung_params = sum(p.numel() for p in sung.parameters())
-    for b in (1, 256):
-        pcs, bows = pc[:b], bow[:b]
-        reps = max(1, args.sung_queries // b)
-        score_all(sung, pcs, bows, pool)
-        t0, c0 = time.perf_counter(), time.process_time()
-        for _ in range(reps):
-            np.argmax(score_all(sung, pcs, bows, pool), axis=1)
-        us = (time.perf_counter() - t0) / (reps * b) * 1e6
-        cpu = (time.process_time() - c0) / (reps * b) * 1e6
-        rows.append((f"Sung-2015-style score_all + argmax, batch {b}", us, cpu, ""))
-
-    print(f"# inference speed, pool {args.pool}, {args.threads} thread(s), {source}, torch {torch.__version__}, "
-          f"faiss {faiss.__version__}, {platform.processor() or platform.machine()}")  # fmt: skip
-    print(f"# DME parameters {n_params:,}; Sung-2015-style parameters {sung_params:,}")
-    print(f"# load average {os.getloadavg()[0]:.1f} at the end")
-    print(f"{'method':<50} {'wall µs/q':>10} {'CPU µs/q':>9}  {'CPU vs 13.5 µs':>14}  note")
-    for name, us, cpu, note in rows:
-        print(f"{name:<50} {us:>10.2f} {cpu:>9.2f}  {cpu / (PAPER_DME_MS * 1000):>13.2f}×  {note}")
+    print(f"# inference speed, pool {args.pool}, {args.checkpoint or 'random weights'}, torch {torch.__version__}, "
+          f"faiss {faiss.__version__}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"medians of {args.repeats} repeats")  # fmt: skip
+    print(f"# load average (1 min) {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")  # fmt: skip
+    if skipped:
+        print(f"# skipped (not native on this CPU): {', '.join(skipped)}")
+    print(f"{'threads':<10} {'method':<34} {'batch':>5} {'wall µs/q':>10} {'CPU µs/q':>9} {'embed wall':>10} "
+          f"{'embed CPU':>9}  {'wall vs 13.5 µs':>15}")  # fmt: skip
+    for r in rows:
+        name = f"DME {r['precision']} + FAISS top-1" if r["what"] == "dme" else "Sung-2015-style score_all fp32"
+        emb = f"{r['embed_wall']:>10.2f} {r['embed_cpu']:>9.2f}" if "embed_wall" in r else f"{'':>10} {'':>9}"
+        print(f"{r['threads']:<10} {name:<34} {r['batch']:>5} {r['wall']:>10.2f} {r['cpu']:>9.2f} {emb}  "
+              f"{r['wall'] / (PAPER_DME_MS * 1000):>14.2f}×")  # fmt: skip
     print(f"paper: DME {PAPER_DME_MS * 1000:.1f} µs, Sung et al. {PAPER_SUNG_MS * 1000:.0f} µs (GTX Titan X, Theano)")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"load_before": load_before, "load_after": load_after, "rows": rows}))
 
 
 if __name__ == "__main__":
