@@ -19,6 +19,13 @@ that OpenMP environment variables take effect):
 * ``pipe``       two Python worker threads × 1 intra-op thread, each running whole batches (two concurrent
                  callers: the throughput of two compute workers)
 
+``--agreement DATASET:FOLD`` (with ``--checkpoint``) instead measures what each precision costs in answers: top-1
+agreement with fp32 and max |score difference| over every pair of the dataset against the fold's pool (the
+checkpoint's own fold), and the DTW-MT accuracy (< 10) and mean DTW-MT of fp32 and each precision on the fold's
+test pairs when FOLD is a number::
+
+    python benchmarks/bench_inference.py --checkpoint /tmp/h2-pack-fold1 --agreement robobarista-derived:1
+
 As in the paper, input preparation (grids, bag of words) is excluded: the inputs are ready in memory. Each figure
 is the median over ``--repeats`` (≥ 5) timed repeats after a warm-up; wall µs/query is the throughput figure,
 process CPU µs/query (all threads) the load-insensitive cost.
@@ -161,6 +168,50 @@ def child(args: argparse.Namespace) -> list[dict[str, Any]]:
     return rows
 
 
+def agreement(checkpoint: str, spec: str, precisions: list[str]) -> None:
+    """Print top-1 agreement with fp32, max |Δscore| and (numbered folds) test accuracy per precision."""
+    import torch
+
+    from dme.data.dataset import load_dataset
+    from dme.model.checkpoint import load_checkpoint
+    from dme.model.data import pair_inputs_for
+    from dme.model.inputs import demo_encodings
+    from dme.model.method import split_for_training
+
+    torch.set_num_threads(1)
+    name, _, fold = spec.partition(":")
+    model = load_checkpoint(checkpoint)
+    ds = load_dataset(name)
+    split = split_for_training(ds, fold or "all")
+    pool = np.asarray(split.pool, np.int64)
+    z_t = model.embed_trajectories(model.norm.traj(demo_encodings(ds)[pool])).astype(np.float64)
+    everyone = [p.pair_id for p in ds.pairs]
+    pc_t, bow_t = pair_inputs_for(split, everyone, model.vocab, model.norm, model.config.train.use_scene)
+    pc, bow = pc_t.numpy(), bow_t.numpy()
+    test_rows = np.asarray([everyone.index(p) for p in split.test_pairs], np.int64)
+    scores: dict[str, np.ndarray] = {}
+    for p in ["fp32", *[q for q in precisions if q != "fp32"]]:
+        model.set_precision(p)
+        scores[p] = model.embed_pairs(pc, bow).astype(np.float64) @ z_t.T
+    ref = scores["fp32"]
+    top_ref = ref.argmax(1)
+    print(f"# {checkpoint} on {name} fold {fold or 'all'}: {len(everyone)} pairs ({len(test_rows)} test), pool "
+          f"{len(pool)}; fp32 |score| ≤ {np.abs(ref).max():.1f}, median top-1 − top-2 gap "
+          f"{np.median(np.diff(np.sort(ref, 1)[:, -2:], axis=1)):.3f}")  # fmt: skip
+    print(f"{'precision':<9} {'top-1 agree %':>13} {'test agree %':>12} {'max |Δscore|':>12} {'rel':>8} "
+          f"{'test acc %':>10} {'test DTW-MT':>11}")  # fmt: skip
+    for p, s in scores.items():
+        top = s.argmax(1)
+        diff = np.abs(s - ref).max()
+        line = f"{p:<9} {np.mean(top == top_ref) * 100:>13.2f} "
+        line += f"{np.mean(top[test_rows] == top_ref[test_rows]) * 100:>12.2f} " if len(test_rows) else f"{'':>12} "
+        line += f"{diff:>12.4f} {diff / np.abs(ref).max():>8.1e}"
+        if len(test_rows):
+            d = split.dtw[split.test_targets, pool[top[test_rows]]]
+            line += f" {np.mean(d < 10.0) * 100:>10.1f} {d.mean():>11.2f}"
+        print(line)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", default=None, help="a DME checkpoint (default: random weights, paper sizes)")
@@ -171,6 +222,7 @@ def main() -> None:
     ap.add_argument("--threads", default="1", help=f"comma list of {', '.join(THREAD_CONFIGS)} | all")
     ap.add_argument("--sung-queries", type=int, default=256, help="queries per repeat for Sung-2015 (0: skip)")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
+    ap.add_argument("--agreement", default=None, metavar="DATASET:FOLD", help="answer agreement instead of speed")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--precisions", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -190,6 +242,13 @@ def main() -> None:
             ap.error(f"--precision {p}: expected one of {', '.join(PRECISIONS)} or all")
     skipped = [p for p in wanted if not native[p]]
     precisions = [p for p in wanted if native[p]]
+    if skipped:
+        print(f"# skipped (not native on this CPU): {', '.join(skipped)}")
+    if args.agreement:
+        if not args.checkpoint:
+            ap.error("--agreement needs --checkpoint")
+        agreement(args.checkpoint, args.agreement, precisions)
+        return
     configs = list(THREAD_CONFIGS) if args.threads == "all" else args.threads.split(",")
     for c in configs:
         if c not in THREAD_CONFIGS:
@@ -214,8 +273,6 @@ def main() -> None:
           f"medians of {args.repeats} repeats")  # fmt: skip
     print(f"# load average (1 min) {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")  # fmt: skip
-    if skipped:
-        print(f"# skipped (not native on this CPU): {', '.join(skipped)}")
     print(f"{'threads':<10} {'method':<34} {'batch':>5} {'wall µs/q':>10} {'CPU µs/q':>9} {'embed wall':>10} "
           f"{'embed CPU':>9}  {'wall vs 13.5 µs':>15}")  # fmt: skip
     for r in rows:
