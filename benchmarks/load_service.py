@@ -3,20 +3,36 @@
     python benchmarks/load_service.py --artifact artifacts/default                 # starts its own server
     python benchmarks/load_service.py --url http://127.0.0.1:8000 --route part     # an already running one
     python benchmarks/load_service.py --artifact artifacts/default --concurrency 32 --seconds 30 --route both
+    python benchmarks/load_service.py --driver both --workers 2      # + wrk (apt-get install wrk), 2 workers
 
 Part requests send a synthetic part (points in its part frame, raw float32); scene requests send a scene of
-``--scene-points`` points (a synthetic scene up-sampled with jitter to 100k by default). The load generator runs
-in this process (asyncio + httpx) on the same machine as the server: on a small machine it competes for the CPU.
+``--scene-points`` points (a synthetic scene up-sampled with jitter to 100k by default). The default load
+generator runs in this process (asyncio + httpx) on the same machine as the server: on a small machine it
+competes for the CPU. ``--driver wrk`` drives the same requests with wrk (one thread, ``--concurrency``
+connections, ``benchmarks/wrk_post.lua``), which costs far less CPU; ``both`` runs httpx then wrk.
+
+``--workers N`` (N > 1) starts the server as ``uvicorn --factory service.main:app_from_env --workers N`` (h11,
+no request-head deadline of ``dme serve``): each worker has its own micro-batcher and its own Prometheus
+registry, so ``/metrics`` is per worker (whichever answers); the server CPU is then read from /proc over the
+whole process tree instead of ``process_cpu_seconds_total``.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
+import json
 import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
+from collections.abc import Iterator
 from contextlib import ExitStack
 from pathlib import Path
+from urllib.parse import urlencode
 
 import httpx
 import numpy as np
@@ -75,12 +91,96 @@ async def run_load(
     }
 
 
-def server_cpu_seconds(url: str) -> float:
-    """The server process's CPU seconds (its /metrics ``process_cpu_seconds_total``)."""
+def run_wrk(
+    url: str, path: str, body: bytes, params: dict[str, str], concurrency: int, seconds: float, timeout: float
+) -> dict[str, float]:
+    """The same closed loop as :func:`run_load`, driven by wrk (one thread, ``concurrency`` connections)."""
+    wrk = shutil.which("wrk")
+    if wrk is None:
+        raise SystemExit("--driver wrk: wrk is not installed (apt-get install -y wrk)")
+    with tempfile.NamedTemporaryFile(suffix=".f32") as f:
+        f.write(body)
+        f.flush()
+        env = {**os.environ, "DME_WRK_BODY": f.name, "DME_WRK_PATH": f"{path}?{urlencode(params)}"}
+        script = str(Path(__file__).with_name("wrk_post.lua"))
+        cmd = [wrk, "-t1", f"-c{concurrency}", f"-d{seconds:g}s", f"--timeout={timeout:g}s", "-s", script, url]
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+    line = next(ln for ln in out.splitlines() if ln.startswith("WRK_JSON "))
+    r = json.loads(line[len("WRK_JSON ") :])
+    ok = int(r["statuses"].get("200", 0))
+    errors = {k: int(v) for k, v in r["statuses"].items() if k != "200"}
+    errors.update({k: int(r[k]) for k in ("connect", "read", "write", "timeout") if r[k]})
+    elapsed = r["duration_us"] / 1e6
+    return {
+        "requests": ok,
+        "rps": ok / elapsed,
+        "p50_ms": r["p50_us"] / 1e3,
+        "p99_ms": r["p99_us"] / 1e3,
+        "mean_ms": r["mean_us"] / 1e3,
+        "errors": sum(errors.values()),
+        "error_kinds": errors,  # type: ignore[dict-item]
+        "elapsed_s": elapsed,
+    }
+
+
+def server_cpu_seconds(url: str, pid: int | None = None) -> float:
+    """The server's CPU seconds: its /metrics ``process_cpu_seconds_total``, or with ``pid`` the /proc CPU time of
+    that process and all its descendants (several uvicorn workers)."""
+    if pid is not None:
+        return _tree_cpu_seconds(pid)
     for line in httpx.get(url + "/metrics").text.splitlines():
         if line.startswith("process_cpu_seconds_total"):
             return float(line.split()[-1])
     return float("nan")
+
+
+def _tree_cpu_seconds(pid: int) -> float:
+    tick = os.sysconf("SC_CLK_TCK")
+    children: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            with contextlib.suppress(OSError, IndexError):
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                children.setdefault(ppid, []).append(int(d.name))
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        with contextlib.suppress(OSError, IndexError):
+            f = (Path("/proc") / str(p) / "stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(f[11]) + int(f[12])) / tick  # utime + stime
+        todo.extend(children.get(p, []))
+    return total
+
+
+@contextlib.contextmanager
+def serve_workers(artifact: Path, env: dict[str, str], workers: int) -> Iterator[tuple[str, int]]:
+    """``uvicorn --factory service.main:app_from_env --workers N`` on a free port: (url, pid of the master)."""
+    from service.testing import REPO, free_port
+
+    port = free_port()
+    child_env = {**os.environ, "DME_ARTIFACT": str(artifact), "DME_LOG_LEVEL": "warning", **env}
+    child_env["PYTHONPATH"] = os.pathsep.join([str(REPO), str(REPO / "clients"), child_env.get("PYTHONPATH", "")])
+    cmd = [sys.executable, "-m", "uvicorn", "--factory", "service.main:app_from_env", "--host", "127.0.0.1"]
+    cmd += ["--port", str(port), "--workers", str(workers), "--no-access-log", "--log-level", "warning"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=child_env)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 300
+        ready = 0
+        while ready < 3 * workers:  # every worker answers ready (connections land on them at random)
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("the multi-worker server did not come up")
+            with contextlib.suppress(httpx.TransportError):
+                ready = ready + 1 if httpx.get(url + "/readyz", timeout=2).status_code == 200 else 0
+            time.sleep(0.05 if ready else 0.5)
+        yield url, proc.pid
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def main() -> None:
@@ -94,36 +194,49 @@ def main() -> None:
     ap.add_argument("--scene-points", type=int, default=100_000)
     ap.add_argument("--timeout", type=float, default=300.0)
     ap.add_argument("--server-env", action="append", default=[], metavar="KEY=VALUE", help="DME_* for the server")
+    ap.add_argument("--driver", choices=["httpx", "wrk", "both"], default="httpx", help="load generator")
+    ap.add_argument("--workers", type=int, default=1, help="uvicorn workers of the started server")
     args = ap.parse_args()
 
     part, text, scene, origin, scene_text = synthetic_inputs(args.scene_points)
     with ExitStack() as stack:
-        url = args.url
-        if url is None:
+        url, pid = args.url, None
+        env = dict(kv.split("=", 1) for kv in args.server_env)
+        if url is None and args.workers > 1:
+            url, pid = stack.enter_context(serve_workers(Path(args.artifact), env, args.workers))
+        elif url is None:
             from service.testing import serve_in_subprocess
 
-            env = dict(kv.split("=", 1) for kv in args.server_env)
             url = stack.enter_context(serve_in_subprocess(Path(args.artifact), env, ready_timeout_s=300))
         info = httpx.get(url + "/v1/index").json()
         print(f"# load test: {url}, artifact {info['artifact_version']} ({info['counts']['trajectories']} "
-              f"trajectories), concurrency {args.concurrency}, {os.cpu_count()} CPUs")  # fmt: skip
+              f"trajectories), concurrency {args.concurrency}, {os.cpu_count()} CPUs, "
+              f"{args.workers} worker(s)")  # fmt: skip
         runs = []
         if args.route in ("part", "both"):
             runs.append(("/v1/infer/part", part, {"instruction": text, "k": "1"}, args.seconds))
         if args.route in ("scene", "both"):
             params = {"instruction": scene_text, "k": "1", "sensor_origin": ",".join(map(str, origin.tolist()))}
             runs.append(("/v1/infer", scene, params, args.scene_seconds or args.seconds))
+        drivers = ["httpx", "wrk"] if args.driver == "both" else [args.driver]
         for path, pts, params, secs in runs:
             body = np.ascontiguousarray(pts, "<f4").tobytes()
             asyncio.run(run_load(url, path, body, params, min(4, args.concurrency), 2.0, args.timeout))  # warm-up
-            cpu0 = server_cpu_seconds(url)
-            res = asyncio.run(run_load(url, path, body, params, args.concurrency, secs, args.timeout))
-            cpu_ms = (server_cpu_seconds(url) - cpu0) / max(1, res["requests"] + res["errors"]) * 1000
-            print(
-                f"{path:<16} {len(pts):>7} pts  {res['requests']:>6} ok in {res['elapsed_s']:.1f} s  "
-                f"{res['rps']:8.1f} req/s  p50 {res['p50_ms']:8.1f} ms  p99 {res['p99_ms']:8.1f} ms  "
-                f"errors {res['errors']} {res['error_kinds'] or ''}  server CPU {cpu_ms:.1f} ms/request"
-            )
+            for driver in drivers:
+                load0 = os.getloadavg()[0]
+                cpu0 = server_cpu_seconds(url, pid)
+                if driver == "wrk":
+                    res = run_wrk(url, path, body, params, args.concurrency, secs, args.timeout)
+                else:
+                    res = asyncio.run(run_load(url, path, body, params, args.concurrency, secs, args.timeout))
+                cpu_ms = (server_cpu_seconds(url, pid) - cpu0) / max(1, res["requests"] + res["errors"]) * 1000
+                print(
+                    f"{path:<16} {driver:<5} {len(pts):>7} pts  {res['requests']:>6} ok in {res['elapsed_s']:.1f} s"
+                    f"  {res['rps']:8.1f} req/s  p50 {res['p50_ms']:8.1f} ms  p99 {res['p99_ms']:8.1f} ms  "
+                    f"errors {res['errors']} {res['error_kinds'] or ''}  server CPU {cpu_ms:.2f} ms/request  "
+                    f"load {load0:.2f} -> {os.getloadavg()[0]:.2f}",
+                    flush=True,
+                )
         m = httpx.get(url + "/metrics").text
         stage = [
             ln
