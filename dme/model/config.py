@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 
-ACTIVATIONS = ("relu", "tanh", "sigmoid")
+ACTIVATIONS = ("relu", "leaky_relu", "tanh", "sigmoid")  # leaky_relu: slope 0.01
 PRETRAIN_MODES = ("embedding", "sda", "none")  # full model | SDA instead of embedding pre-training | none
 MARGIN_MODES = ("loss", "constant")  # Δ-augmented (the paper) | LMNN-like margin 1, no loss augmentation
 PC_FEATURES = ("auto", "coarse", "compact")  # auto: compact (2000-d) when every pair has points, else coarse
@@ -56,6 +56,8 @@ class TrainConfig:
     t_d: float = 20.0  # irrelevant: Δ(τ*, τ) > t_D
     alpha: float = 0.2  # loss augmentation of the most-violating search
     margin: str = "loss"
+    delta_scale: float = 1.0  # Δ in the margin and the α·Δ search is multiplied by this (1: the paper's raw Δ)
+    pair_balanced: bool = False  # weight examples 1/|T_S,i| so that every training pair counts the same
     pretrain: str = "embedding"
     pc_features: str = "auto"
     use_scene: bool = True  # context cells / ray fill from the dataset's scenes when it has them
@@ -87,6 +89,8 @@ class TrainConfig:
         _choice("train.pc_features", self.pc_features, PC_FEATURES)
         if not isinstance(self.multiple_segmentations, bool) and self.multiple_segmentations != "auto":
             raise ValueError(f"train.multiple_segmentations: {self.multiple_segmentations!r} not true|false|auto")
+        if not self.delta_scale > 0:
+            raise ValueError(f"train.delta_scale: {self.delta_scale} must be > 0")
         if self.t_s > self.t_d:
             raise ValueError(f"train.t_s ({self.t_s}) must not exceed train.t_d ({self.t_d})")
 

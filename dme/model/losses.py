@@ -3,7 +3,8 @@
 For an anchor (p_i, l_i) with a relevant τ_i and candidate set T_{i,D}:
     τ'_i = argmax_{τ ∈ T_{i,D}} [ sim(anchor, τ) + α·Δ(τ_i, τ) ]                      (loss augmentation)
     L    = | Δ(τ_i, τ'_i) + sim(anchor, τ'_i) − sim(anchor, τ_i) |_+                   (unscaled Δ margin)
-The LMNN-like variant uses a constant margin 1 and no augmentation (``margin="constant"``).
+The LMNN-like variant uses a constant margin 1 and no augmentation (``margin="constant"``). ``delta_scale`` (config
+``train.delta_scale``) multiplies Δ in both places; 1 is the paper's unscaled Δ.
 """
 
 from __future__ import annotations
@@ -31,13 +32,19 @@ def margin_hinge(
     allowed: torch.Tensor,
     alpha: float,
     margin: str = "loss",
+    delta_scale: float = 1.0,
+    weight: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean hinge over the rows of ``scores`` (B, P) whose positive is column ``positive[b]``.
 
     ``delta[b, j]`` = Δ(τ_b, candidate j); returns (mean loss, index of the violator per row or -1).
     ``margin="loss"``: Δ-augmented search and margin Δ(τ_b, τ'); ``"constant"``: plain search and margin 1.
+    ``delta_scale`` multiplies Δ in both the search and the margin (1: the paper's raw DTW-MT); ``weight`` (B,)
+    weighs the rows (the sum of weighted hinges is divided by B).
     """
     constant = margin == "constant"
+    if not constant and delta_scale != 1.0:
+        delta = delta * delta_scale
     neg = most_violating(scores, delta, allowed, 0.0 if constant else alpha)
     valid = neg >= 0
     if not bool(valid.any()):
@@ -46,4 +53,7 @@ def margin_hinge(
     s_neg = scores[rows, neg[rows]]
     s_pos = scores[rows, positive[rows]]
     m = torch.ones_like(s_neg) if constant else delta[rows, neg[rows]]
-    return torch.relu(m + s_neg - s_pos).sum() / scores.shape[0], neg
+    h = torch.relu(m + s_neg - s_pos)
+    if weight is not None:
+        h = h * weight[rows]
+    return h.sum() / scores.shape[0], neg

@@ -16,7 +16,17 @@ from torch import nn
 
 from dme.model.config import ModelConfig
 
-_ACT = {"relu": nn.ReLU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid}
+_ACT: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid}
+
+
+class LeakyReLU(nn.LeakyReLU):
+    """LeakyReLU with slope 0.01 (``model.activation="leaky_relu"``): no unit can die for good."""
+
+    def __init__(self) -> None:
+        super().__init__(0.01)
+
+
+_ACT["leaky_relu"] = LeakyReLU
 
 
 class DMENetwork(nn.Module):

@@ -127,7 +127,7 @@ def pretrain_h2_pl(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
         pi, tj = data.examples[idx, 0], data.examples[idx, 1]
         s = net.phi_p2(data.pc[pi]) @ net.phi_l2(data.bow).T  # (B, N)
-        return margin_hinge(s, pi, pair_delta[tj], lang_irrelevant[pi], cfg.alpha, cfg.margin)[0]
+        return margin_hinge(s, pi, pair_delta[tj], lang_irrelevant[pi], cfg.alpha, cfg.margin, cfg.delta_scale)[0]
 
     n, epochs = len(data.examples), cfg.embed_pretrain_epochs
     return _fit_epochs(_adadelta(params, cfg), loss_of, n, cfg.batch_size, epochs, gen, "pretrain h2,pl", cfg.progress)
@@ -140,7 +140,7 @@ def pretrain_h2_traj(net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: tor
         pi, tj = data.examples[idx, 0], data.examples[idx, 1]
         h = net.h2_traj(data.traj)  # (P, 100): both copies of the shared branch
         s = h[data.medoid[pi]] @ h.T  # anchor τ*_i against every pool trajectory
-        return margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)[0]
+        return margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin, cfg.delta_scale)[0]
 
     n, epochs = len(data.examples), cfg.embed_pretrain_epochs
     return _fit_epochs(_adadelta(params, cfg), loss_of, n, cfg.batch_size, epochs, gen, "pretrain h2,τ", cfg.progress)

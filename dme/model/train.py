@@ -77,6 +77,15 @@ def validation_of(net: torch.nn.Module, data: FoldData) -> dict[str, float]:
     return {"val_accuracy": 100.0 * float((d < ACCURACY_THRESHOLD).float().mean()), "val_dtw": float(d.mean())}
 
 
+def example_weights(data: FoldData) -> torch.Tensor:
+    """(E,) weights 1/|T_S,i| scaled to mean 1: every training pair weighs the same however many relevant τ it has
+    (``train.pair_balanced``; without it a pair with 400 relevant pool trajectories counts 100× one with 4)."""
+    pair = data.examples[:, 0]
+    counts = torch.bincount(pair, minlength=len(data.pc)).to(torch.float32)
+    w = 1.0 / counts[pair]
+    return w * (len(w) / w.sum())
+
+
 def run_fine_tuning(
     net: torch.nn.Module, data: FoldData, cfg: TrainConfig, gen: torch.Generator, desc: str = "fine-tune"
 ) -> tuple[list[dict[str, float]], dict[str, float]]:
@@ -94,12 +103,16 @@ def run_fine_tuning(
     every = cfg.eval_every or steps_per_epoch
     bar = tqdm(total=cfg.max_epochs * steps_per_epoch, desc=desc, disable=not cfg.progress, leave=False)
     stop = False
+    weights = example_weights(data) if cfg.pair_balanced else None
     for epoch in range(1, cfg.max_epochs + 1):
         for idx in _batches(len(data.examples), cfg.batch_size, gen):
             net.train()
             pi, tj = data.examples[idx, 0], data.examples[idx, 1]
             s = net(data.pc[pi], data.bow[pi], data.traj)  # (B, P)
-            loss, _ = margin_hinge(s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin)
+            w = None if weights is None else weights[idx]
+            loss, _ = margin_hinge(
+                s, tj, data.delta[tj], data.irrelevant[pi], cfg.alpha, cfg.margin, cfg.delta_scale, w
+            )
             opt.zero_grad()
             loss.backward()
             opt.step()
