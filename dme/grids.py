@@ -265,22 +265,22 @@ def _box_block_counts(lo: np.ndarray, hi: np.ndarray, fine: bool) -> np.ndarray:
 
 def _box_block_sums(grid: np.ndarray, lo: np.ndarray, fine: bool) -> np.ndarray:
     """(10,10,10) float64: sums of the cells of ``grid`` (a box of cells starting at cell ``lo``) per coarse (or
-    fine) block: the box is cut to the blocks' cube, padded with zeros to whole blocks and summed per block."""
-    out = np.zeros((COARSE,) * 3)
+    fine) block, as three matrix products with the 0/1 cell-to-block membership of each axis."""
     start, size = (_FINE_LO, 4) if fine else (0, N_CELLS // COARSE)
-    cut, pad, blocks = [], [], []
+    m = []
     for a in range(3):
-        c0, c1 = max(int(lo[a]), start), min(int(lo[a]) + grid.shape[a], start + size * COARSE)
-        if c1 <= c0:
-            return out
-        b0, b1 = (c0 - start) // size, -(-(c1 - start) // size)
-        cut.append(slice(c0 - int(lo[a]), c1 - int(lo[a])))
-        pad.append((c0 - start - b0 * size, start + b1 * size - c1))
-        blocks.append(slice(b0, b1))
-    sub = np.pad(grid[tuple(cut)], pad)
-    n = [s.stop - s.start for s in blocks]
-    out[tuple(blocks)] = sub.reshape(n[0], size, n[1], size, n[2], size).sum(axis=(1, 3, 5), dtype=np.float64)
-    return out
+        b = (np.arange(int(lo[a]), int(lo[a]) + grid.shape[a]) - start) // size
+        inside = (b >= 0) & (b < COARSE)
+        if not inside.any():
+            return np.zeros((COARSE,) * 3)
+        member = np.zeros((grid.shape[a], COARSE))
+        member[np.nonzero(inside)[0], b[inside]] = 1.0
+        m.append(member)
+    nx, ny, nz = grid.shape
+    t = grid.reshape(nx * ny, nz).astype(np.float64) @ m[2]  # [x, y, c]
+    t = t.reshape(nx, ny, COARSE).transpose(0, 2, 1).reshape(nx * COARSE, ny) @ m[1]  # [x, c, b]
+    t = t.reshape(nx, COARSE * COARSE).T @ m[0]  # [(c, b), a]
+    return np.ascontiguousarray(t.reshape(COARSE, COARSE, COARSE).transpose(2, 1, 0))
 
 
 @numba.njit(cache=True, nogil=True)
