@@ -35,6 +35,8 @@ class LogProgress:
     plus the bar's last state when it closes (a blank redraw or a newline after a redraw); other text passes
     through unchanged. Wraps ``stream``; every other attribute is the stream's."""
 
+    dme_log_progress = True
+
     def __init__(self, stream: TextIO, interval_s: float, clock: Callable[[], float] = time.monotonic) -> None:
         self.stream = stream
         self.interval_s = interval_s
@@ -95,7 +97,7 @@ def progress_for_logs(interval_s: float | None = None) -> bool:
     """When stderr is not a terminal, make progress bars log-friendly: tqdm refreshes at most every third of
     ``interval_s`` (``TQDM_MININTERVAL``, read when tqdm is first imported; an explicit setting wins) and
     sys.stderr becomes a :class:`LogProgress` (a line per ``interval_s``). Idempotent; True when installed."""
-    if isinstance(sys.stderr, LogProgress):
+    if getattr(sys.stderr, "dme_log_progress", False):  # not isinstance: `python -m dme.cli` loads this twice
         return True
     if sys.stderr is None or sys.stderr.isatty():
         return False

@@ -73,9 +73,13 @@ def test_not_installed_on_a_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_real_bar_in_a_piped_process() -> None:
     code = (
-        "import time\n"
+        "import importlib.util, sys, time\n"
         "from dme.cli import progress_for_logs\n"
         "progress_for_logs()\n"
+        "spec = importlib.util.find_spec('dme.cli')\n"  # a second copy of the module, as `python -m dme.cli` has
+        "twin = importlib.util.module_from_spec(spec); spec.loader.exec_module(twin)\n"
+        "first = sys.stderr\n"
+        "assert twin.progress_for_logs() and sys.stderr is first\n"
         "from tqdm import tqdm\n"
         "bar = tqdm(range(60), desc='train')\n"
         "print(bar.mininterval, bar.pos)\n"
