@@ -13,7 +13,7 @@ Connection limits (uvicorn 0.56 over h11; uvicorn itself has no header-read time
   (:func:`header_timeout_protocol`).
 * ``DME_BODY_TIMEOUT_S`` (30 s, in the app): the body must arrive whole within it, else 408.
 * keep-alive: an idle connection after a response is closed after ``TIMEOUT_KEEP_ALIVE_S`` (5 s).
-* request heads over 16 KiB (h11's incomplete-event limit): 400.
+* a request head still incomplete after 16 KiB (h11's incomplete-event limit): 400 at once.
 * shutdown (SIGTERM): stop accepting, close idle connections, then wait at most ``GRACEFUL_SHUTDOWN_S`` for
   in-flight requests before cancelling them.
 * Not set: ``limit_concurrency`` (it counts open connections, so stalled clients would turn healthy requests

@@ -121,3 +121,13 @@ def test_uvicorn_options_follow_the_settings() -> None:
     opts = uvicorn_options(Settings(header_timeout_s=2.5, port=8123))
     assert opts["http"].header_timeout_s == 2.5 and opts["port"] == 8123
     assert opts["timeout_graceful_shutdown"] == GRACEFUL_SHUTDOWN_S and opts["access_log"] is False
+
+
+def test_oversized_request_head_is_refused(url: str) -> None:
+    """h11's limit (uvicorn's default): a head still incomplete after 16 KiB → 400 at once (an endless header
+    never waits for the head deadline)."""
+    with connect(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 20_000)
+        data, took = read_until_closed(s)
+    assert data.startswith(b"HTTP/1.1 400 "), data[:200]
+    assert took < HEADER_S  # refused at once, not by the head deadline
