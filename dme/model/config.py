@@ -210,7 +210,13 @@ def config_for_method(method: str, base: RunConfig | None = None, **overrides: A
     base = base or RunConfig()
     if method == "sung2015":
         # a ranking hinge with margin 1, on the expert segmentations only (multiple segmentations are DME's)
-        variant: dict[str, Any] = {"train.margin": "constant", "train.multiple_segmentations": False}
+        # leaky joint layers: with ReLU the hinge against the top-scoring τ switches every joint unit off early on
+        # (constant scores, loss stuck at the margin 1.000; 4 of 5 synthetic folds); model.activation=relu: as before
+        variant: dict[str, Any] = {
+            "train.margin": "constant",
+            "train.multiple_segmentations": False,
+            "model.activation": "leaky_relu",
+        }
     elif method in METHOD_VARIANTS:
         variant = METHOD_VARIANTS[method]
     else:

@@ -62,3 +62,34 @@ def test_loss_is_zero_when_all_margins_hold() -> None:
     assert int(neg[0]) == 2 and float(loss) == (30.0 + 90.0 - 100.0) / 2
     loss_c, _ = margin_hinge(scores, pos, delta, allowed, 0.2, margin="constant")
     assert float(loss_c) == 0.0  # margin 1 still holds
+
+
+def test_delta_scale_scales_search_and_margin() -> None:
+    rng = np.random.default_rng(1)
+    scores = torch.from_numpy(rng.normal(size=(5, 12)).astype(np.float32))
+    delta = torch.from_numpy(rng.uniform(0, 40, (5, 12)).astype(np.float32))
+    allowed = torch.from_numpy(rng.random((5, 12)) < 0.5)
+    pos = torch.from_numpy(rng.integers(0, 12, 5))
+    ref_idx, ref_loss = _brute_force(scores.numpy(), 0.05 * delta.numpy(), allowed.numpy(), pos.numpy(), 0.2)
+    loss, neg = margin_hinge(scores, pos, delta, allowed, 0.2, delta_scale=0.05)
+    np.testing.assert_array_equal(neg.numpy(), ref_idx)
+    np.testing.assert_allclose(float(loss), ref_loss, rtol=1e-5, atol=1e-6)
+    raw, _ = margin_hinge(scores, pos, delta, allowed, 0.2)
+    assert float(raw) > float(loss)  # margins of 0–40 violated far more than 0–2
+    # the constant margin ignores Δ altogether
+    c1, _ = margin_hinge(scores, pos, delta, allowed, 0.2, margin="constant")
+    c2, _ = margin_hinge(scores, pos, delta, allowed, 0.2, margin="constant", delta_scale=0.05)
+    assert float(c1) == float(c2)
+
+
+def test_row_weights() -> None:
+    delta = torch.tensor([[0.0, 20.0], [20.0, 0.0]])
+    allowed = delta > 10
+    pos = torch.tensor([0, 1])
+    scores = torch.tensor([[0.0, 5.0], [3.0, 0.0]])  # hinges 25 and 23
+    loss, _ = margin_hinge(scores, pos, delta, allowed, 0.0)
+    assert float(loss) == (25.0 + 23.0) / 2
+    ones, _ = margin_hinge(scores, pos, delta, allowed, 0.0, weight=torch.ones(2))
+    assert float(ones) == float(loss)
+    w, _ = margin_hinge(scores, pos, delta, allowed, 0.0, weight=torch.tensor([2.0, 0.0]))
+    assert float(w) == 2.0 * 25.0 / 2

@@ -69,3 +69,24 @@ def test_sung2015_scores_every_pool_trajectory(tiny_split: FoldSplit) -> None:
         joint = net.score_joint(torch.from_numpy(pc[[1]]), torch.from_numpy(bow[[1]]), torch.from_numpy(traj[[4]]))
     np.testing.assert_allclose(s[1, 4], float(joint[0]), rtol=1e-5, atol=1e-6)
     assert time_score_all(net, pool_size=50, repeats=2) > 0
+
+
+def test_pair_balanced_weights_give_every_pair_the_same_total(tiny_split: FoldSplit) -> None:
+    from dme.model.config import TrainConfig
+    from dme.model.data import build_fold_data
+    from dme.model.train import example_weights
+
+    data = build_fold_data(tiny_split, TrainConfig(progress=False))
+    w = example_weights(data)
+    assert w.shape == (len(data.examples),)
+    assert float(w.mean()) == pytest.approx(1.0)
+    pairs = data.examples[:, 0]
+    totals = [float(w[pairs == p].sum()) for p in pairs.unique()]
+    np.testing.assert_allclose(totals, totals[0], rtol=1e-5)
+
+
+@pytest.mark.parametrize("over", [{"delta_scale": 0.05}, {"pair_balanced": True}])
+def test_dme_with_scaled_or_balanced_margins_still_learns(tiny_split: FoldSplit, over: dict) -> None:  # type: ignore[type-arg]
+    m = make_method("dme", **{**FAST, **over})
+    m.fit(tiny_split)
+    assert _motion_accuracy(tiny_split, m, tiny_split.test_pairs) >= 0.8
