@@ -33,12 +33,16 @@ async def get_settings(runtime: RuntimeDep) -> Settings:
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-async def get_artifact(runtime: RuntimeDep) -> Artifact:
-    """The artifact this request will use from start to end (a reload swaps only later requests)."""
+def current_artifact(runtime: Runtime) -> Artifact:
+    """The artifact this request will use from start to end (a reload swaps only later requests); 503 if none."""
     art = runtime.holder.current
     if art is None:
         raise HTTPException(503, "the model and index are not loaded yet; retry shortly (see /readyz)")
     return art
+
+
+async def get_artifact(runtime: RuntimeDep) -> Artifact:
+    return current_artifact(runtime)
 
 
 ArtifactDep = Annotated[Artifact, Depends(get_artifact)]
@@ -75,11 +79,16 @@ def _presented_key(request: Request) -> str | None:
     return key
 
 
-async def require_inference_key(request: Request, settings: SettingsDep) -> None:
+def check_inference_key(request: Request, settings: Settings) -> None:
+    """401 unless the request presents the inference API key (when one is set)."""
     if settings.api_key is not None and not _key_matches(_presented_key(request), settings.api_key):
         raise HTTPException(
             401, "missing or wrong API key; send header X-API-Key", headers={"WWW-Authenticate": "ApiKey"}
         )
+
+
+async def require_inference_key(request: Request, settings: SettingsDep) -> None:
+    check_inference_key(request, settings)
 
 
 async def require_admin_key(request: Request, settings: SettingsDep) -> None:

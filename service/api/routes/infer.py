@@ -1,6 +1,9 @@
 """Inference: a pre-segmented part (``/v1/infer/part``) or a whole scene (``/v1/infer``).
 
 Bodies: JSON or binary point clouds (see :mod:`service.payloads` for content types and query parameters).
+
+The hot routes take only the request and check the API key (401) and the artifact (503), in that order, inline:
+FastAPI's per-request dependency solving cost more CPU than the checks themselves.
 """
 
 from __future__ import annotations
@@ -10,12 +13,14 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
-from service.api.deps import ArtifactDep, InferenceAuth, RuntimeDep
+from index_builder.artifact import Artifact
+from service.api.deps import check_inference_key, current_artifact
 from service.payloads import CONTENT_TYPES, parse_cloud_request
 from service.pipeline import Timer, dumps, infer_part, infer_scene
+from service.runtime import Runtime
 from service.schemas import ErrorOut, PartInferenceOut, SceneInferenceOut
 
-router = APIRouter(prefix="/v1", tags=["inference"], dependencies=[InferenceAuth])
+router = APIRouter(prefix="/v1", tags=["inference"])
 
 _POINTS = {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}}
 _MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
@@ -51,6 +56,12 @@ def _body(scene: bool) -> dict[str, Any]:
     return {"parameters": params, "requestBody": {"required": True, "content": content}}
 
 
+def _begin(request: Request) -> tuple[Runtime, Artifact]:
+    runtime: Runtime = request.app.state.runtime
+    check_inference_key(request, runtime.settings)
+    return runtime, current_artifact(runtime)
+
+
 _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 408, 413, 415, 422, 503)}
 
 
@@ -61,7 +72,8 @@ _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code i
     responses=_ERRORS,
     openapi_extra=_body(scene=False),
 )
-async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> Response:
+async def infer_part_route(request: Request) -> Response:
+    runtime, art = _begin(request)
     s = runtime.settings
     timer = Timer()
     runtime.in_flight += 1
@@ -84,7 +96,8 @@ async def infer_part_route(request: Request, runtime: RuntimeDep, art: ArtifactD
     responses=_ERRORS,
     openapi_extra=_body(scene=True),
 )
-async def infer_scene_route(request: Request, runtime: RuntimeDep, art: ArtifactDep) -> Response:
+async def infer_scene_route(request: Request) -> Response:
+    runtime, art = _begin(request)
     s = runtime.settings
     timer = Timer()
     runtime.in_flight += 1
