@@ -36,6 +36,7 @@ from dme.data.dataset import Dataset
 from dme.data.types import Pair, Part, Trajectory
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.ranking import (
+    PAPER_RANKING,
     RankingConfig,
     build_segment_database,
     candidate_features,
@@ -63,10 +64,14 @@ def _split_rows(
     progress: bool,
     pointing_sigma: float | None = None,
     seed: int = 0,
+    tune: bool = False,
+    configs_out: list[dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     train = [o for o in ds.objects if o not in held_out]
     rng = np.random.default_rng(seed)
-    db = build_segment_database(ds, train, rank_config, segmentations=segs, progress=progress)
+    db = build_segment_database(ds, train, rank_config, segmentations=segs, progress=progress, tune=tune)
+    if configs_out is not None:
+        configs_out.append(asdict(db.config))
     rows: list[dict[str, Any]] = []
     pointed_of: dict[int, np.ndarray | None] = {}  # simulated pointing (identical parts only)
     identical: dict[int, bool] = {}
@@ -129,6 +134,8 @@ def _split_rows(
                 )
                 top = int(np.argmax(terms.score))
                 row["chosen_iou"] = float(ss.iou[top, k])
+                for name, v in _ablation_scores(terms).items():  # each term alone, and ψ without the spatial words
+                    row[f"ranking_{name}"] = bool(ss.iou[int(np.argmax(v)), k] >= 0.5)
             else:
                 top, row["chosen_iou"] = -1, 0.0
             row["ranking"] = row["chosen_iou"] >= 0.5
@@ -149,6 +156,22 @@ def _split_rows(
     return rows
 
 
+ABLATIONS = ("psi_pc", "psi_lang", "psi_feat", "pc_plus_lang", "no_spatial")
+
+
+def _ablation_scores(terms: Any) -> dict[str, np.ndarray]:
+    """Per-term ablation of ψ (rows of :class:`~.ranking.RankingTerms`): each term alone, ψ_pc + ψ_lang without
+    ψ_feat, and the full ψ without the spatial-word multiplier (pointing, when simulated, stays in the last two)."""
+    spatial = terms.spatial if terms.spatial is not None else np.ones_like(terms.score)
+    return {
+        "psi_pc": terms.psi_pc,
+        "psi_lang": terms.psi_lang,
+        "psi_feat": terms.psi_feat,
+        "pc_plus_lang": (terms.psi_pc + terms.psi_lang) * terms.pointing,
+        "no_spatial": terms.score / np.where(spatial > 0, spatial, 1.0),
+    }
+
+
 def _summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     n = len(rows)
     seg = sum(r["segmentation"] for r in rows)
@@ -162,6 +185,17 @@ def _summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "ranking": _pct(rank, n),
         "ranking_given_segmentation": _pct(rank_given, seg),
         "manual_ranking": _pct(sum(manual), len(manual)),
+        "ablation_given_segmentation": {
+            a: _pct(sum(bool(r.get(f"ranking_{a}")) for r in rows if r["segmentation"]), seg) for a in ABLATIONS
+        },
+        "ranking_given_segmentation_identical_parts": _pct(
+            sum(r["ranking"] for r in rows if r["segmentation"] and r["identical_parts"]),
+            sum(1 for r in rows if r["segmentation"] and r["identical_parts"]),
+        ),
+        "ranking_given_segmentation_other_parts": _pct(
+            sum(r["ranking"] for r in rows if r["segmentation"] and not r["identical_parts"]),
+            sum(1 for r in rows if r["segmentation"] and not r["identical_parts"]),
+        ),
         "trajectory": _pct(sum(traj), len(traj)),
         "trajectory_given_ranking": _pct(
             sum(bool(r["trajectory"]) for r in rows if r["ranking"] and r["trajectory"] is not None),
@@ -180,6 +214,7 @@ def segmentation_report(
     progress: bool = True,
     pointing_sigma: float | None = None,
     segmentations: dict[str, SceneSegmentation] | None = None,
+    tune: bool = False,
 ) -> dict[str, Any]:
     """Table II on labelled scenes (see the module docstring).
 
@@ -187,7 +222,8 @@ def segmentation_report(
     ``predict(pair, candidate_part) -> Trajectory`` (candidate frame) enables the trajectory column.
     ``pointing_sigma`` (m): for pairs whose object has another part of the same category, simulate the paper's
     pointed 3D point as the true part's centroid plus Gaussian noise. ``segmentations``: reuse
-    :func:`segment_scenes` output.
+    :func:`segment_scenes` output. ``tune``: each split's ranking constants are chosen by leave-objects-out on its
+    training objects (:func:`~.tuning.tune_ranking_config`); the chosen configurations are in ``split_configs``.
     """
     rcfg = rank_config or RankingConfig()
     scfg = seg_config or SegmentationConfig()
@@ -200,8 +236,10 @@ def segmentation_report(
     segs = segmentations if segmentations is not None else segment_scenes(ds, needed, scfg, progress)
     seg_time = (time.perf_counter() - t0) / max(len(segs), 1) if segmentations is None else None
     rows: list[dict[str, Any]] = []
+    split_configs: list[dict[str, Any]] = []
     for split in splits:
-        rows += _split_rows(ds, split, segs, rcfg, predict, progress, pointing_sigma)
+        rows += _split_rows(ds, split, segs, rcfg, predict, progress, pointing_sigma, tune=tune,
+                            configs_out=split_configs)  # fmt: skip
     by_kind: dict[str, list[dict[str, Any]]] = defaultdict(list)
     by_category: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
@@ -219,6 +257,8 @@ def segmentation_report(
         "paper_robot": PAPER_ROBOT,
         "segmentation_config": asdict(scfg),
         "ranking_config": asdict(rcfg),
+        "tuned": tune,
+        "split_configs": split_configs,
         "rows": rows,
     }
 
@@ -238,6 +278,21 @@ def report_markdown(report: dict[str, Any]) -> str:
     lines.append("| **all** | " + " | ".join(f"**{fmt(s[c])}**" for c in cols) + " |")
     p = report["paper_robot"]
     lines.append(f"| paper (PR2, 3 objects) | 60 trials | {p['segmentation']} | {p['inference']} | – | – | – |")
+    return "\n".join(lines)
+
+
+def ablation_markdown(report: dict[str, Any]) -> str:
+    """Ranking given segmentation (%) with each term of ψ alone, per kind and overall."""
+    head = "| kind | full ψ | " + " | ".join(ABLATIONS) + " |"
+    lines = [head, "|" + "---|" * (len(ABLATIONS) + 2)]
+    items = [*report["per_kind"].items(), ("**all**", report["overall"])]
+    for kind, s in items:
+        a = s["ablation_given_segmentation"]
+        lines.append(
+            f"| {kind} | {s['ranking_given_segmentation']} | "
+            + " | ".join("–" if a[k] is None else str(a[k]) for k in ABLATIONS)
+            + " |"
+        )
     return "\n".join(lines)
 
 
@@ -294,6 +349,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     dme evaluate-segmentation                                  # segmentation + ranking success
     dme evaluate-segmentation --pointing-sigma 0.03            # with the simulated pointed 3D point
+    dme evaluate-segmentation --paper-ranking                  # the paper's ψ (no spatial words, previous constants)
+    dme evaluate-segmentation --no-tune                        # our ψ with the fixed RankingConfig defaults
     dme evaluate-segmentation --end-to-end --fold 1            # + trajectory accuracy (trains a DME model per fold)
     dme evaluate-segmentation --end-to-end --method dme-no-multiseg --out runs/seg-no-multiseg.json
     """
@@ -311,6 +368,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--pointing-sigma", type=float, default=None, help="simulate pointing for identical parts (m)")
     p.add_argument("--end-to-end", action="store_true", help="also trajectory accuracy with a DME model per fold")
     p.add_argument("--method", default="dme", help="the model of --end-to-end: dme (default), dme-no-multiseg, ...")
+    p.add_argument("--paper-ranking", action="store_true", help="rank with the paper's ψ (PAPER_RANKING), not ours")
+    p.add_argument("--no-tune", action="store_true", help="fixed ranking constants (default: tuned per split)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="JSON report path (default runs/segmentation-DATASET.json)")
     args = p.parse_args(argv)
@@ -320,8 +379,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     folds = args.fold or ds.fold_numbers
     predict = fold_predictors(ds, folds, args.seed, args.method) if args.end_to_end else None
-    report = segmentation_report(ds, folds=folds, predict=predict, pointing_sigma=args.pointing_sigma)
+    rcfg = PAPER_RANKING if args.paper_ranking else None
+    report = segmentation_report(
+        ds,
+        folds=folds,
+        predict=predict,
+        pointing_sigma=args.pointing_sigma,
+        rank_config=rcfg,
+        tune=not (args.no_tune or args.paper_ranking),
+    )
     print(report_markdown(report))
+    print()
+    print(ablation_markdown(report))
     out = Path(args.out or f"runs/segmentation-{ds.name}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1, default=str))

@@ -33,6 +33,7 @@ Run the tests: ``pytest tests/segmentation/test_ranking.py``.
 from __future__ import annotations
 
 import json
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -67,6 +68,15 @@ class RankingConfig:
     pointed_sigma: float = 0.05  # m
     negative_iou: float = 0.2  # training candidates with IoU below this with every part are non-manipulable
     positive_iou: float = 0.5
+    # ψ = ψ_feat^feat_power · (ψ_pc + lang_weight · ψ_lang) · spatial; feat_power = lang_weight = 1 and
+    # spatial_weight = 0 is the paper's form
+    feat_power: float = 1.0
+    lang_weight: float = 1.0
+    spatial_weight: float = 0.9  # λ of the spatial-word term (left/right/top/bottom/middle; see spatial_preference)
+    spatial_ratio: float = 0.3  # candidates with ψ ≥ ratio · max ψ compete on position
+
+
+PAPER_RANKING = RankingConfig(spatial_weight=0.0)  # the paper's ψ with the previous constants (no location words)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -167,6 +177,88 @@ def scene_features(
     return np.stack([facing, front, reach, off_ray, np.ones(len(c))], axis=1)
 
 
+SPATIAL_WORDS: dict[str, tuple[str, float]] = {
+    "left": ("right", -1.0),
+    "leftmost": ("right", -1.0),
+    "right": ("right", 1.0),
+    "rightmost": ("right", 1.0),
+    "top": ("up", 1.0),
+    "upper": ("up", 1.0),
+    "topmost": ("up", 1.0),
+    "bottom": ("up", -1.0),
+    "lower": ("up", -1.0),
+    "bottommost": ("up", -1.0),
+    "middle": ("middle", 0.0),
+    "center": ("middle", 0.0),
+    "centre": ("middle", 0.0),
+}
+
+
+def spatial_words(tokens: Sequence[str]) -> list[tuple[str, float]]:
+    """The location words of an instruction as (axis, sign): axis ``right`` (the user's right), ``up`` or
+    ``middle``; contradicting words on one axis ("left ... right") cancel and are dropped."""
+    found: dict[str, set[float]] = {}
+    for t in tokens:
+        if t in SPATIAL_WORDS:
+            axis, sign = SPATIAL_WORDS[t]
+            found.setdefault(axis, set()).add(sign)
+    return [(a, next(iter(v))) for a, v in found.items() if len(v) == 1]
+
+
+def spatial_preference(
+    centroids: np.ndarray,
+    scores: np.ndarray,
+    tokens: Sequence[str],
+    sensor_origin: np.ndarray,
+    view_target: np.ndarray,
+    config: RankingConfig,
+    up: np.ndarray = UP,
+    min_spread_m: float = 0.02,
+) -> np.ndarray:
+    """(C,) multiplier in [1 − λ, 1] from the instruction's location words ("the left handle", "the top knob").
+
+    The competitors are the candidates with ψ ≥ ``spatial_ratio`` · max ψ. For each location word their centroids
+    are placed on the word's axis — the user's right (horizontal part of view × up, the view running from the
+    sensor to ``view_target``), the scene's up, or for "middle" the axis along which the competitors spread most —
+    and scaled to u ∈ [0, 1] over the competitors; the preference is u ("right", "top"), 1 − u ("left",
+    "bottom") or 1 − 2|u − ½| ("middle"), averaged over the words, and the multiplier is 1 − λ + λ · preference.
+    Without location words, with fewer than two competitors or when they lie within ``min_spread_m`` of each other
+    on the axis, every multiplier is 1. Our addition (the paper separates identical parts by a pointed point only).
+    """
+    n = len(scores)
+    lam = float(config.spatial_weight)
+    words = spatial_words(tokens) if lam > 0 else []
+    if not words or n < 2:
+        return np.ones(n)
+    best = float(np.max(scores))
+    comp = np.flatnonzero(scores >= config.spatial_ratio * best) if best > 0 else np.arange(n)
+    if comp.size < 2:
+        return np.ones(n)
+    c = np.asarray(centroids, np.float64)
+    upv = np.asarray(up, np.float64) / np.linalg.norm(up)
+    fwd = np.asarray(view_target, np.float64) - np.asarray(sensor_origin, np.float64)
+    right = np.cross(fwd, upv)
+    right = right - (right @ upv) * upv
+    right = right / max(float(np.linalg.norm(right)), 1e-12)
+    pref, used = np.zeros(n), 0
+    for axis, sign in words:
+        if axis == "middle":
+            spreads = [np.ptp(c[comp] @ a) for a in (right, upv)]
+            a = (right, upv)[int(np.argmax(spreads))]
+        else:
+            a = right if axis == "right" else upv
+        x = c @ a
+        lo, hi = float(x[comp].min()), float(x[comp].max())
+        if hi - lo < min_spread_m:
+            continue
+        u = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+        pref += (1.0 - 2.0 * np.abs(u - 0.5)) if axis == "middle" else (u if sign > 0 else 1.0 - u)
+        used += 1
+    if not used:
+        return np.ones(n)
+    return 1.0 - lam + lam * pref / used
+
+
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-np.clip(x, -50, 50)))
 
@@ -262,24 +354,41 @@ class SegmentDatabase:
 
     def psi(self, candidate_grids: sparse.csr_matrix, tokens: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """(ψ_pc, ψ_lang), each (C,)."""
+        return self.psi_from_similarities(self.grid_similarities(candidate_grids), tokens)
+
+    def psi_from_similarities(self, g: np.ndarray, tokens: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """(ψ_pc, ψ_lang) from the (C, S) grid similarities ``g`` of :meth:`grid_similarities`."""
         cfg = self.config
-        g = self.grid_similarities(candidate_grids)  # (C, S)
         lsim = self.language_similarities(tokens)  # (I,)
-        seg_l = self.segment_language(lsim)  # (S,)
-        kp = min(cfg.k_p, len(self))
-        nn = np.argpartition(-g, kp - 1, axis=1)[:, :kp] if kp else np.zeros((g.shape[0], 0), np.int64)
-        gsel = np.take_along_axis(g, nn, axis=1)
-        term = np.where(self.manipulable[nn], gsel + cfg.beta * seg_l[nn], cfg.non_manipulable_value)
-        psi_pc = term.mean(axis=1) if kp else np.zeros(g.shape[0])
-        kl = min(cfg.k_l, lsim.size)
-        if kl:
-            top = np.argpartition(-lsim, kl - 1)[:kl]
-            w = np.maximum(lsim[top], 0.0)
-            w = w / w.sum() if w.sum() > 0 else np.full(kl, 1.0 / kl)
-            psi_lang = g[:, self.instruction_segment[top]] @ w
-        else:
-            psi_lang = np.zeros(g.shape[0])
-        return psi_pc, psi_lang
+        a, b, c = self.psi_pc_parts(g, self.segment_language(lsim), cfg.k_p)
+        return a + cfg.beta * b + cfg.non_manipulable_value * c, self.psi_lang_from(g, lsim, cfg.k_l)
+
+    def psi_pc_parts(self, g: np.ndarray, seg_l: np.ndarray, k_p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ψ_pc = A + β·B + non_manipulable_value·C over the ``k_p`` nearest segments: A = mean grid cosine of the
+        manipulable ones (0 for the others), B = mean language similarity of their instructions, C = the share of
+        non-manipulable segments."""
+        kp = min(k_p, len(self))
+        if not kp:
+            z = np.zeros(g.shape[0])
+            return z, z, z
+        nn = np.argpartition(-g, kp - 1, axis=1)[:, :kp]
+        man = self.manipulable[nn]
+        return (
+            np.where(man, np.take_along_axis(g, nn, axis=1), 0.0).mean(axis=1),
+            np.where(man, seg_l[nn], 0.0).mean(axis=1),
+            (~man).mean(axis=1),
+        )
+
+    def psi_lang_from(self, g: np.ndarray, lsim: np.ndarray, k_l: int) -> np.ndarray:
+        """ψ_lang: the grid cosine of each candidate to the segments of the ``k_l`` training instructions most
+        similar to the query (similarities ``lsim``), averaged with those similarities as weights."""
+        kl = min(k_l, lsim.size)
+        if not kl:
+            return np.zeros(g.shape[0])
+        top = np.argpartition(-lsim, kl - 1)[:kl]
+        w = np.maximum(lsim[top], 0.0)
+        w = w / w.sum() if w.sum() > 0 else np.full(kl, 1.0 / kl)
+        return g[:, self.instruction_segment[top]] @ w
 
     def psi_feat(self, features: np.ndarray) -> np.ndarray:
         return _sigmoid(np.asarray(features, np.float64) @ self.feature_weights)
@@ -356,6 +465,7 @@ class RankingTerms:
     psi_lang: np.ndarray
     psi_feat: np.ndarray
     pointing: np.ndarray
+    spatial: np.ndarray | None = None  # the location-word multiplier (ones when unused)
 
 
 def score_candidates(
@@ -372,19 +482,26 @@ def score_candidates(
     n = len(candidates)
     if n == 0:
         z = np.zeros(0)
-        return RankingTerms(z, z, z, z, z)
+        return RankingTerms(z, z, z, z, z, z)
     g = candidate_grids(candidates) if grids is None else grids
     psi_pc, psi_lang = db.psi(g, instruction_tokens)
     cents = np.stack([np.asarray(c.points, np.float64).mean(axis=0) for c in candidates])  # type: ignore[attr-defined]
     if features is None:
         features = candidate_features(scene_points, candidates, sensor_origin)
     psi_feat = db.psi_feat(features)
+    cfg = db.config
     pointing = np.ones(n)
     if pointed is not None:
         d = np.linalg.norm(cents - np.asarray(pointed, np.float64).reshape(1, 3), axis=1)
-        pointing = np.exp(-(d**2) / (2 * db.config.pointed_sigma**2))
-    score = psi_feat * (psi_pc + psi_lang) * pointing
-    return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing)
+        pointing = np.exp(-(d**2) / (2 * cfg.pointed_sigma**2))
+    score = psi_feat**cfg.feat_power * (psi_pc + cfg.lang_weight * psi_lang) * pointing
+    spatial = np.ones(n)
+    if cfg.spatial_weight > 0:
+        origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
+        target = np.asarray(scene_points, np.float64).mean(axis=0)
+        spatial = spatial_preference(cents, score, instruction_tokens, origin, target, cfg)
+        score = score * spatial
+    return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial)
 
 
 def rank_candidates(
@@ -444,6 +561,126 @@ def choose_parts_for_manual(
 # building the database from a dataset (offline)
 
 
+@dataclass(eq=False)
+class TrainingSegments:
+    """What a segment database is built from (see :func:`collect_training_segments`)."""
+
+    points: list[np.ndarray]  # part-frame points per segment
+    manipulable: list[bool]
+    names: list[str]  # "objNNN/part" (labelled), "objNNN/part@candK" (matched candidate), "objNNN/candK" (negative)
+    instructions: list[tuple[int, tuple[str, ...]]]  # (segment index, tokens)
+    instruction_objects: list[str]
+    feature_objects: list[str]  # the object of each block of feats / labels
+    feats: list[np.ndarray]  # per training scene: (C, N_FEATURES) candidate features
+    labels: list[np.ndarray]  # per training scene: (C,) bool, IoU ≥ positive_iou with a labelled part
+
+    @property
+    def segment_objects(self) -> list[str]:
+        return [n.split("/", 1)[0] for n in self.names]
+
+
+def collect_training_segments(
+    ds: Dataset,
+    objects: Iterable[str],
+    config: RankingConfig | None = None,
+    segmentations: dict[str, SceneSegmentation] | None = None,
+    seg_config: SegmentationConfig | None = None,
+    max_negatives_per_scene: int = 15,
+    include_matched_candidates: bool = True,
+    seed: int = 0,
+    progress: bool = True,
+) -> TrainingSegments:
+    """The segments, instructions and feature-training candidates of :func:`build_segment_database`."""
+    cfg = config or RankingConfig()
+    objs = sorted(set(objects))
+    segs = segmentations if segmentations is not None else segment_scenes(ds, objs, seg_config, progress)
+    out = TrainingSegments([], [], [], [], [], [], [], [])
+    by_part: dict[tuple[str, str], list[Pair]] = {}
+    for p in ds.pairs_of_objects(set(objs)):
+        if p.part is not None:
+            by_part.setdefault((p.object_id, p.part_name or p.part.name), []).append(p)
+
+    def add(points: np.ndarray, manip: bool, name: str, pairs: Sequence[Pair] = ()) -> None:
+        idx = len(out.points)
+        out.points.append(points)
+        out.manipulable.append(manip)
+        out.names.append(name)
+        for q in pairs:
+            out.instructions.append((idx, tuple(q.instruction.tokens)))
+            out.instruction_objects.append(q.object_id)
+
+    for key, pairs in sorted(by_part.items()):
+        add(pairs[0].part.points, True, f"{key[0]}/{key[1]}", pairs)  # type: ignore[union-attr]
+        if include_matched_candidates and key[0] in segs:
+            ss = segs[key[0]]
+            k = part_index(ss.scene, pairs[0])
+            if k >= 0:
+                c, iou = ss.best_for_part(k)
+                if c >= 0 and iou >= cfg.positive_iou:
+                    add(ss.candidates[c].part_points(), True, f"{key[0]}/{key[1]}@cand{c}", pairs)
+    for oid in objs:
+        if oid not in segs:
+            continue
+        ss = segs[oid]
+        if not ss.candidates:
+            continue
+        best = ss.iou.max(axis=1) if ss.iou.shape[1] else np.zeros(len(ss.candidates))
+        neg = np.flatnonzero(best < cfg.negative_iou)
+        if neg.size > max_negatives_per_scene:  # drawn per object: a database of a subset is a subset of the database
+            rng = np.random.default_rng([seed, zlib.crc32(oid.encode())])
+            neg = np.sort(rng.choice(neg, max_negatives_per_scene, replace=False))
+        for c in neg:
+            add(ss.candidates[c].part_points(), False, f"{oid}/cand{c}")
+        out.feats.append(candidate_features(ss.scene.points, ss.candidates, ss.scene.sensor_origin))
+        out.labels.append(best >= cfg.positive_iou)
+        out.feature_objects.append(oid)
+    return out
+
+
+def database_from_training_segments(
+    ts: TrainingSegments,
+    config: RankingConfig | None = None,
+    objects: Iterable[str] | None = None,
+    grids: sparse.csr_matrix | None = None,
+) -> SegmentDatabase:
+    """A :class:`SegmentDatabase` from collected segments, optionally only those of ``objects`` (``grids``: the
+    precomputed :func:`sparse_grids` of all of ``ts.points``, row-sliced instead of recomputed)."""
+    keep_obj = None if objects is None else set(objects)
+    seg_obj = ts.segment_objects
+    keep = [i for i in range(len(ts.points)) if keep_obj is None or seg_obj[i] in keep_obj]
+    new_index = {old: new for new, old in enumerate(keep)}
+    instructions = [(new_index[i], t) for i, t in ts.instructions if i in new_index]
+    if grids is None:
+        db = SegmentDatabase.from_segments(
+            [ts.points[i] for i in keep],
+            [ts.manipulable[i] for i in keep],
+            instructions,
+            config,
+            [ts.names[i] for i in keep],
+        )
+    else:
+        vocab = Vocabulary.build(t for _, t in instructions)
+        docs = np.stack([vocab.bag_of_words(t) > 0 for _, t in instructions]) if instructions else np.zeros((0, 1))
+        df = docs.sum(axis=0) if instructions else np.zeros(len(vocab))
+        idf = np.log((1.0 + len(instructions)) / (1.0 + df)) + 1.0
+        db = SegmentDatabase(
+            grids=grids[keep],
+            manipulable=np.asarray([ts.manipulable[i] for i in keep], bool),
+            instruction_segment=np.asarray([i for i, _ in instructions], np.int64),
+            instruction_vectors=tfidf_matrix(vocab, idf, [t for _, t in instructions]),
+            vocab=vocab,
+            idf=idf,
+            config=config or RankingConfig(),
+            segment_names=tuple(ts.names[i] for i in keep),
+        )
+    fi = [k for k, o in enumerate(ts.feature_objects) if keep_obj is None or o in keep_obj]
+    if fi:
+        db.feature_weights = fit_feature_weights(
+            np.concatenate([ts.feats[k] for k in fi]), np.concatenate([ts.labels[k] for k in fi])
+        )
+    return db
+
+
 def build_segment_database(
     ds: Dataset,
     objects: Iterable[str],
@@ -454,6 +691,7 @@ def build_segment_database(
     include_matched_candidates: bool = True,
     seed: int = 0,
     progress: bool = True,
+    tune: bool = False,
 ) -> SegmentDatabase:
     """The ranking database from the training ``objects`` of ``ds``.
 
@@ -461,59 +699,21 @@ def build_segment_database(
     ``include_matched_candidates`` also each part's best candidate (IoU ≥ ``positive_iou``, in its own frame, with
     the same instructions — the multiple-segmentations idea applied to ranking); up to ``max_negatives_per_scene``
     candidates per training scene that overlap no part (IoU < ``negative_iou``) as non-manipulable segments. The
-    feature weights are fitted on all candidates of the training scenes.
+    feature weights are fitted on all candidates of the training scenes. ``tune``: choose the ranking constants by
+    leave-objects-out on these training objects (:func:`dme.segmentation.tuning.tune_ranking_config`).
     """
     cfg = config or RankingConfig()
     objs = sorted(set(objects))
     segs = segmentations if segmentations is not None else segment_scenes(ds, objs, seg_config, progress)
-    rng = np.random.default_rng(seed)
-    points: list[np.ndarray] = []
-    manip: list[bool] = []
-    names: list[str] = []
-    instructions: list[tuple[int, tuple[str, ...]]] = []
-    seg_of: dict[tuple[str, str], int] = {}
-    by_part: dict[tuple[str, str], list[Pair]] = {}
-    for p in ds.pairs_of_objects(set(objs)):
-        if p.part is not None:
-            by_part.setdefault((p.object_id, p.part_name or p.part.name), []).append(p)
-    for key, pairs in sorted(by_part.items()):
-        seg_of[key] = len(points)
-        points.append(pairs[0].part.points)  # type: ignore[union-attr]
-        manip.append(True)
-        names.append(f"{key[0]}/{key[1]}")
-        instructions += [(seg_of[key], p.instruction.tokens) for p in pairs]
-        if include_matched_candidates and key[0] in segs:
-            ss = segs[key[0]]
-            k = part_index(ss.scene, pairs[0])
-            if k >= 0:
-                c, iou = ss.best_for_part(k)
-                if c >= 0 and iou >= cfg.positive_iou:
-                    idx = len(points)
-                    points.append(ss.candidates[c].part_points())
-                    manip.append(True)
-                    names.append(f"{key[0]}/{key[1]}@cand{c}")
-                    instructions += [(idx, p.instruction.tokens) for p in pairs]
-    feats, labels = [], []
-    for oid in objs:
-        if oid not in segs:
-            continue
-        ss = segs[oid]
-        if not ss.candidates:
-            continue
-        best = ss.iou.max(axis=1) if ss.iou.shape[1] else np.zeros(len(ss.candidates))
-        neg = np.flatnonzero(best < cfg.negative_iou)
-        if neg.size > max_negatives_per_scene:
-            neg = np.sort(rng.choice(neg, max_negatives_per_scene, replace=False))
-        for c in neg:
-            points.append(ss.candidates[c].part_points())
-            manip.append(False)
-            names.append(f"{oid}/cand{c}")
-        feats.append(candidate_features(ss.scene.points, ss.candidates, ss.scene.sensor_origin))
-        labels.append(best >= cfg.positive_iou)
-    db = SegmentDatabase.from_segments(points, manip, instructions, cfg, names)
-    if feats:
-        db.feature_weights = fit_feature_weights(np.concatenate(feats), np.concatenate(labels))
-    return db
+    ts = collect_training_segments(
+        ds, objs, cfg, segs, max_negatives_per_scene=max_negatives_per_scene,
+        include_matched_candidates=include_matched_candidates, seed=seed, progress=progress,
+    )  # fmt: skip
+    if tune:
+        from dme.segmentation.tuning import tune_ranking_config
+
+        cfg, _ = tune_ranking_config(ds, objs, segs, cfg, training_segments=ts, progress=progress)
+    return database_from_training_segments(ts, cfg)
 
 
 def candidate_features(
