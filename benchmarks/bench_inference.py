@@ -108,32 +108,47 @@ def child(args: argparse.Namespace) -> list[dict[str, Any]]:
     mode = cfg_t.get("mode", "")
     ex = ThreadPoolExecutor(workers) if workers > 1 else None
 
-    def one(a: int, b: int, search: bool) -> None:
-        z = model.embed_pairs(pc[a : a + b], bow[a : a + b])
-        if search:
-            index.search(z, 1)
+    pool_t = torch.from_numpy(pool_z)
 
-    def batches(b: int, search: bool, n_queries: int) -> Callable[[], int]:
+    def one(a: int, b: int, search: str) -> None:
+        z = model.embed_pairs(pc[a : a + b], bow[a : a + b])
+        if search == "faiss":
+            index.search(z, 1)
+        elif search == "torch":  # exact inner products + argmax in torch (no FAISS)
+            with torch.no_grad():
+                (torch.from_numpy(z) @ pool_t.T).argmax(1)
+
+    def batches(b: int, search: str, n_queries: int) -> Callable[[], int]:
+        """One repeat: ``n_queries`` queries in batches of ``b``, cut short after ``--max-seconds`` (an overloaded
+        configuration would otherwise run for hours); returns the queries done."""
         starts = [(i * b) % (n - b + 1) for i in range(max(1, n_queries // b))]
 
-        def serial(ss: list[int]) -> None:
+        def serial(ss: list[int], deadline: float) -> int:
+            done = 0
             for a in ss:
                 one(a, b, search)
+                done += b
+                if time.perf_counter() > deadline:
+                    break
+            return done
 
         def run() -> int:
+            deadline = time.perf_counter() + args.max_seconds
             if ex is None:
-                serial(starts)
-            elif mode == "pipe":
-                futs = [ex.submit(serial, starts[w::workers]) for w in range(workers)]
+                return serial(starts, deadline)
+            if mode == "pipe":
+                futs = [ex.submit(serial, starts[w::workers], deadline) for w in range(workers)]
+                return sum(f.result() for f in futs)
+            h = b // workers  # split each batch across the workers
+            done = 0
+            for a in starts:
+                futs = [ex.submit(one, a + w * h, h, search) for w in range(workers)]
                 for f in futs:
                     f.result()
-            else:  # split each batch across the workers
-                h = b // workers
-                for a in starts:
-                    futs = [ex.submit(one, a + w * h, h, search) for w in range(workers)]
-                    for f in futs:
-                        f.result()
-            return len(starts) * b
+                done += h * workers
+                if time.perf_counter() > deadline:
+                    break
+            return done
 
         return run
 
@@ -144,10 +159,13 @@ def child(args: argparse.Namespace) -> list[dict[str, Any]]:
             if b == 1 and mode == "split":
                 continue
             q = args.queries if b == 1 else 10240
-            embed = median_per_query_us(batches(b, False, q), args.repeats)
-            total = median_per_query_us(batches(b, True, q), args.repeats)
+            embed = median_per_query_us(batches(b, "", q), args.repeats)
+            total = median_per_query_us(batches(b, "faiss", q), args.repeats)
             rows.append(dict(threads=args.child, precision=precision, batch=b, what="dme", wall=total[0],
                              cpu=total[1], embed_wall=embed[0], embed_cpu=embed[1]))  # fmt: skip
+            if b > 1:
+                w, c = median_per_query_us(batches(b, "torch", q), args.repeats)
+                rows.append(dict(threads=args.child, precision=precision, batch=b, what="dme-torch", wall=w, cpu=c))
     model.set_precision("fp32")
     if args.sung_queries > 0 and workers == 1:
         sung = Sung2015Network(cfg)
@@ -157,8 +175,11 @@ def child(args: argparse.Namespace) -> list[dict[str, Any]]:
             pcs, bows = pc[:b], bow[:b]
 
             def run_sung(pcs: np.ndarray = pcs, bows: np.ndarray = bows, reps: int = reps) -> int:
-                for _ in range(reps):
+                deadline = time.perf_counter() + args.max_seconds
+                for i in range(reps):
                     np.argmax(score_all(sung, pcs, bows, pool), axis=1)
+                    if time.perf_counter() > deadline:
+                        return (i + 1) * len(pcs)
                 return reps * len(pcs)
 
             w, c = median_per_query_us(run_sung, args.repeats)
@@ -221,6 +242,7 @@ def main() -> None:
     ap.add_argument("--precision", default="fp32", help="fp32 | bf16 | int8 | a comma list | all")
     ap.add_argument("--threads", default="1", help=f"comma list of {', '.join(THREAD_CONFIGS)} | all")
     ap.add_argument("--sung-queries", type=int, default=256, help="queries per repeat for Sung-2015 (0: skip)")
+    ap.add_argument("--max-seconds", type=float, default=3.0, help="cut a repeat short after this many seconds")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     ap.add_argument("--agreement", default=None, metavar="DATASET:FOLD", help="answer agreement instead of speed")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
@@ -257,9 +279,11 @@ def main() -> None:
     load_before = os.getloadavg()
     for c in configs:
         env = {**os.environ, **THREAD_CONFIGS[c]["env"], "OMP_NUM_THREADS": str(THREAD_CONFIGS[c]["faiss"])}
-        cmd = [sys.executable, __file__, "--child", c, "--precisions", ",".join(precisions), "--pool",
-               str(args.pool), "--queries", str(args.queries), "--repeats", str(args.repeats), "--sung-queries",
-               str(args.sung_queries)] + (["--checkpoint", args.checkpoint] if args.checkpoint else [])  # fmt: skip
+        cmd = [sys.executable, __file__, "--child", c, "--precisions", ",".join(precisions)]
+        for flag in ("pool", "queries", "repeats", "sung_queries", "max_seconds"):
+            cmd += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
+        if args.checkpoint:
+            cmd += ["--checkpoint", args.checkpoint]
         print(f"# timing thread configuration {c} ...", file=sys.stderr, flush=True)
         out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
         rows += json.loads(out.strip().splitlines()[-1])
@@ -276,7 +300,8 @@ def main() -> None:
     print(f"{'threads':<10} {'method':<34} {'batch':>5} {'wall µs/q':>10} {'CPU µs/q':>9} {'embed wall':>10} "
           f"{'embed CPU':>9}  {'wall vs 13.5 µs':>15}")  # fmt: skip
     for r in rows:
-        name = f"DME {r['precision']} + FAISS top-1" if r["what"] == "dme" else "Sung-2015-style score_all fp32"
+        name = {"dme": f"DME {r['precision']} + FAISS top-1", "dme-torch": f"DME {r['precision']} + torch argmax",
+                "sung": "Sung-2015-style score_all fp32"}[r["what"]]  # fmt: skip
         emb = f"{r['embed_wall']:>10.2f} {r['embed_cpu']:>9.2f}" if "embed_wall" in r else f"{'':>10} {'':>9}"
         print(f"{r['threads']:<10} {name:<34} {r['batch']:>5} {r['wall']:>10.2f} {r['cpu']:>9.2f} {emb}  "
               f"{r['wall'] / (PAPER_DME_MS * 1000):>14.2f}×")  # fmt: skip
