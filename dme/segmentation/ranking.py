@@ -5,7 +5,9 @@
     db.save("segments.npz"); db = SegmentDatabase.load("segments.npz")
     ranked = rank_candidates(scene.points, result.candidates, tokenize("pull the lever"), db, scene.sensor_origin)
 
-Score of candidate c for instruction l:  ψ(c, l) = ψ_feat(c) · (ψ_pc(c, l) + ψ_lang(c, l)).
+Score of candidate c for instruction l:  ψ(c, l) = ψ_feat(c)^a · (ψ_pc(c, l) + w · ψ_lang(c, l)) · s(c, l); the paper's
+form has a = w = 1 and no s (``PAPER_RANKING``); a = ``feat_power``, w = ``lang_weight``, and s, the location-word
+multiplier, are ours (below).
 
 * ψ_pc: mean over the ``k_p`` training segments most similar to c (cosine of occupancy grids) of
   ``sim_grid + β · sim_lang(best instruction of that segment, l)``; a non-manipulable segment (a candidate of a
@@ -19,6 +21,13 @@ Score of candidate c for instruction l:  ψ(c, l) = ψ_feat(c) · (ψ_pc(c, l) +
   the candidates of training scenes (IoU ≥ 0.5 with a labelled part = positive).
 * an optional pointed 3D point multiplies ψ by exp(−d²/(2σ²)), d = distance of the candidate to it (separates
   identical parts; a fixed kernel since training scenes have no pointing).
+* s (:func:`spatial_preference`, ours): instructions often say which of several identical parts ("the left
+  handle", "the top knob": 118 of the 244 synthetic and 47 of the 246 real-pack instructions have left / right /
+  top / bottom / middle); the candidates within ``spatial_ratio`` of the best ψ are ordered along the user's right
+  (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words s = 1.
+* the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=True)`` chooses
+  them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like k_p = k_l = 5,
+  β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
 
 Grids: the full 100³ grid of the paper (``dme.grids.full_grid`` of the part alone, no context cells: candidates
 and training segments are compared on their own shape), averaged over 2×2×2 blocks to 50³ (0.5 cm) — the grid is
