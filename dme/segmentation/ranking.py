@@ -24,7 +24,10 @@ multiplier, are ours (below).
 * s (:func:`spatial_preference`, ours): instructions often say which of several identical parts ("the left
   handle", "the top knob": 118 of the 244 synthetic and 47 of the 246 real-pack instructions have left / right /
   top / bottom / middle); the candidates within ``spatial_ratio`` of the best ψ are ordered along the user's right
-  (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words s = 1.
+  (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words, or when a
+  pointed point is given (it says where more precisely; ordering the overlapping candidates of the pointed part by
+  position only picks sub-segments; with simulated pointing, ranking given segmentation was 74.7 % with the words on
+  every pair and 76.9 % without any), s = 1.
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=True)`` chooses
   them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like k_p = k_l = 5,
   β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
@@ -505,7 +508,7 @@ def score_candidates(
         pointing = np.exp(-(d**2) / (2 * cfg.pointed_sigma**2))
     score = psi_feat**cfg.feat_power * (psi_pc + cfg.lang_weight * psi_lang) * pointing
     spatial = np.ones(n)
-    if cfg.spatial_weight > 0:
+    if cfg.spatial_weight > 0 and pointed is None:  # a pointed point says where more precisely than words
         origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
         target = np.asarray(scene_points, np.float64).mean(axis=0)
         spatial = spatial_preference(cents, score, instruction_tokens, origin, target, cfg)

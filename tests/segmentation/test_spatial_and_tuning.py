@@ -73,6 +73,9 @@ def test_left_and_right_words_separate_identical_knobs() -> None:
     for text, part in (("turn the left knob", 1), ("turn the right knob", 0)):
         top = rank_candidates(scene.points, seg.candidates, tokenize(text), db, scene.sensor_origin)[0][0]
         assert seg.iou[top, part] >= 0.5, text
+        other = seg.candidates[int(np.argmax(seg.iou[:, 1 - part]))].points.mean(axis=0)
+        top = rank_candidates(scene.points, seg.candidates, tokenize(text), db, scene.sensor_origin, other)[0][0]
+        assert seg.iou[top, 1 - part] >= 0.5, text  # a pointed point overrides the words
     db.config = PAPER_RANKING  # the paper's ψ cannot tell them apart: the same candidate wins both ways
     tops = {
         rank_candidates(scene.points, seg.candidates, tokenize(t), db, scene.sensor_origin)[0][0]
