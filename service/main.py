@@ -15,6 +15,8 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
+from starlette._utils import get_route_path, is_async_callable
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from dme.data.types import DataError
@@ -56,6 +58,53 @@ class MetricsMiddleware:
             self.metrics.request_seconds.labels(name).observe(time.perf_counter() - t0)
 
 
+class InferenceFastPath:
+    """``POST /v1/infer/part`` and ``POST /v1/infer`` straight to their endpoints, past FastAPI's router (route
+    matching across the included routers cost more CPU per request than parsing the body).
+
+    Same responses as through the router: ``scope["route"]`` is set to the matched route (the metrics label),
+    an exception from the endpoint goes to the app's own exception handler for its type (RequestError,
+    DataError, HTTPException, ...) and anything unhandled propagates to Starlette's 500. Every other request,
+    method or path (a trailing slash, GET → 405, ...) goes through the router as before. Innermost user
+    middleware, so CORS and the metrics still wrap it.
+    """
+
+    PATHS = ("/v1/infer/part", "/v1/infer")
+
+    def __init__(self, app: ASGIApp, fastapi_app: FastAPI) -> None:
+        self.app = app
+        self.fastapi_app = fastapi_app
+        from service.api.routes import infer
+
+        self.routes = {r.path: r for r in infer.router.routes if isinstance(r, APIRoute) and r.path in self.PATHS}
+        if len(self.routes) != len(self.PATHS):
+            raise RuntimeError(f"InferenceFastPath: routes {sorted(self.routes)} do not cover {self.PATHS}")
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        route = self.routes.get(get_route_path(scope)) if scope["type"] == "http" else None
+        if route is None or scope["method"] != "POST":
+            await self.app(scope, receive, send)
+            return
+        scope["route"] = route
+        scope.setdefault("app", self.fastapi_app)
+        request = Request(scope, receive, send)
+        try:
+            response = await route.endpoint(request)
+        except Exception as exc:
+            handler = next(
+                (
+                    self.fastapi_app.exception_handlers[c]
+                    for c in type(exc).__mro__
+                    if c in self.fastapi_app.exception_handlers
+                ),
+                None,
+            )
+            if handler is None:
+                raise
+            response = await handler(request, exc) if is_async_callable(handler) else handler(request, exc)
+        await response(scope, receive, send)
+
+
 def create_app(settings: Settings | None = None, model_loader: ModelLoader | None = None) -> FastAPI:
     settings = settings or Settings()
     runtime = Runtime(settings, model_loader)
@@ -92,6 +141,7 @@ def create_app(settings: Settings | None = None, model_loader: ModelLoader | Non
             parts.append(f"{loc or 'request'}: {err.get('msg')}")
         return JSONResponse({"detail": "; ".join(parts)}, status_code=422)
 
+    app.add_middleware(InferenceFastPath, fastapi_app=app)
     if settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["GET", "POST"])
     app.add_middleware(MetricsMiddleware, metrics=runtime.metrics)
