@@ -9,7 +9,11 @@
 * :func:`coarse_grid` — the real pack's 10³ layout (2.5 cm cells; ``grid[i, j, k]`` is the cell
   ``x ∈ [−0.125 + 0.025 i, −0.1 + 0.025 i)``), the 10³ block average of :func:`full_grid`.
 * :func:`compact_grids` — the network's 2000-d point-cloud input: the 10³ block average of the full cube (2.5 cm)
-  and the 4³ block average of the central 40³ cells (1 cm), method.md §3's guess.
+  and the 4³ block average of the central 40³ cells (1 cm), method.md §3's guess. Computed sparsely (only the
+  part's neighbourhood, its context cells and the ray-traced cells; a numba kernel for the rays), bit-identical to
+  :func:`compact_grids_reference`, the block averages of the dense :func:`full_grid` (kept for the tests). The
+  per-cell ray test reproduces numpy's float32 ``rel @ basis`` as OpenBLAS's sgemm computes it (fused
+  multiply-adds); ``tests/test_grids_sparse.py`` checks that on the machine it runs on.
 
 All points (part, scene, sensor origin) are in the **part frame**; use :func:`to_part_frame` for scene-frame
 points. Benchmark: ``python benchmarks/bench_grids.py``; tests: ``pytest tests/test_grids.py``.
@@ -223,8 +227,9 @@ def compact_grids(
     sensor_origin: np.ndarray | None = None,
     config: GridConfig = GridConfig(),
 ) -> np.ndarray:
-    """(2000,) float32: the network's point-cloud input (see :func:`compact_from_full`), computed sparsely by
-    :func:`dme.grids_sparse.compact_grids_sparse` (equal to :func:`compact_grids_reference` to float rounding)."""
+    """(2000,) float32: the network's point-cloud input (see :func:`compact_from_full`), computed sparsely (see
+    "sparse formulation" below) without the 100³ cube; equal to :func:`compact_grids_reference` (bit-identical in
+    ``tests/test_grids_sparse.py``)."""
     return _compact_sparse(part_points, scene_points, sensor_origin, config)
 
 
@@ -247,7 +252,7 @@ _OCTREE_LEAF = 16  # mixed boxes of at most this many cells per side are resolve
 
 
 def _block_edges() -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) cell bounds (10,) per axis of the coarse (2.5 cm) and fine (central 1 cm) blocks."""
+    """First cells (10,) per axis of the coarse (2.5 cm) and of the fine (central 1 cm) blocks."""
     return np.arange(COARSE) * (N_CELLS // COARSE), np.arange(COARSE) * 4 + _FINE_LO
 
 
