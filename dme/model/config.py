@@ -56,8 +56,10 @@ class TrainConfig:
     t_d: float = 20.0  # irrelevant: Δ(τ*, τ) > t_D
     alpha: float = 0.2  # loss augmentation of the most-violating search
     margin: str = "loss"
-    delta_scale: float = 1.0  # Δ in the margin and the α·Δ search is multiplied by this (1: the paper's raw Δ)
-    pair_balanced: bool = False  # weight examples 1/|T_S,i| so that every training pair counts the same
+    # Δ in the margin and the α·Δ search is multiplied by this; 1 = the paper's raw DTW-MT (margins 20–45 for dot
+    # products that start near 0). 0.03 chosen on validation (docs/model.md); only the loss-augmented margin uses it
+    delta_scale: float = 0.03
+    pair_balanced: bool = True  # weight examples 1/|T_S,i| so that every training pair counts the same (validation)
     pretrain: str = "embedding"
     pc_features: str = "auto"
     use_scene: bool = True  # context cells / ray fill from the dataset's scenes when it has them
@@ -216,6 +218,7 @@ def config_for_method(method: str, base: RunConfig | None = None, **overrides: A
             "train.margin": "constant",
             "train.multiple_segmentations": False,
             "model.activation": "leaky_relu",
+            "train.pair_balanced": False,  # the baseline as before, apart from the collapse fix
         }
     elif method in METHOD_VARIANTS:
         variant = METHOD_VARIANTS[method]

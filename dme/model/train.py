@@ -6,9 +6,10 @@
     python -m dme.model.train --dataset robobarista-derived --fold 1 --method dme-lmnn --set train.t_s=5 --out ...
 
 Fine-tuning: for each example (p_i, l_i, τ_i ∈ T_{i,S}) the most violating τ' ∈ T_{i,D} is searched over the whole
-pool at once (``scores + α·Δ`` masked to T_{i,D}), the hinge uses the unscaled Δ, AdaDelta updates every layer,
-and the epoch with the best validation accuracy (DTW-MT of the pick to the target < 10; ties: lower mean DTW-MT)
-is kept; training stops after ``patience`` epochs without improvement.
+pool at once (``scores + α·s·Δ`` masked to T_{i,D}), the hinge's margin is s·Δ with s = ``train.delta_scale``
+(``--set train.delta_scale=1`` gives the paper's unscaled Δ), AdaDelta updates every layer, and the evaluation with
+the best validation accuracy (DTW-MT of the pick to the target < 10; ties: lower mean DTW-MT) is kept; training stops
+after ``patience`` evaluations without improvement. ``train.pair_balanced`` weighs each example 1/|T_{i,S}|.
 """
 
 from __future__ import annotations
