@@ -15,7 +15,7 @@ z_t = m.embed_trajectories(m.trajectory_inputs(trajs)) # (B, 25) float32
 
 Inference precision of the pair (query) branch Φ_PL: ``load_checkpoint("ckpt", precision="bf16")`` or
 ``m.set_precision("int8")``. ``fp32`` (default) is the trained network untouched; ``bf16`` runs the first-layer
-matmuls (point cloud 2000→250, language |V|→150: ≈ 95 % of the FLOPs) in bfloat16 with float32 activations after
+matmuls (point cloud 2000→250, language |V|→150: ≈ 90 % of the FLOPs) in bfloat16 with float32 activations after
 them, only where the CPU has native bf16 (AVX512-BF16 / AMX; :func:`bf16_supported`); ``int8`` is torch's
 dynamic int8 quantisation of every Φ_PL linear layer (weights int8 per tensor, activations quantised per batch;
 ``torch.ao.quantization.quantize_dynamic``, deprecated in torch 2.13 but present). The trajectory branch Φ_T —
@@ -53,7 +53,7 @@ FILES = ("model.safetensors", "config.json", "vocab.json", "normalization.json",
 Precision = Literal["fp32", "bf16", "int8"]
 PRECISIONS: tuple[str, ...] = get_args(Precision)
 PL_LAYERS = ("pc1", "lang1", "pc2", "lang2", "pl3")  # the Φ_PL linear layers of DMENetwork
-BF16_LAYERS = ("pc1", "lang1")  # the first layers: ≈ 95 % of Φ_PL's multiply-adds
+BF16_LAYERS = ("pc1", "lang1")  # the first layers: ≈ 90 % of Φ_PL's multiply-adds (2000-d grids)
 INT8_LAYERS = PL_LAYERS
 
 
