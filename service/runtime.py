@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import os
@@ -29,6 +30,17 @@ def pin_threads(settings: Settings) -> None:
     faiss.omp_set_num_threads(settings.faiss_threads)
 
 
+def warm_grid_kernels() -> None:
+    """Compile (or load from numba's cache) the ray-traced-fill kernels of :func:`dme.grids.compact_grids` before
+    the first scene request needs them (0.1–1 s cached, a few seconds cold)."""
+    import numpy as np
+
+    from dme.grids import compact_grids
+
+    rng = np.random.default_rng(0)
+    compact_grids(rng.normal(0, 0.01, (50, 3)), rng.uniform(-0.2, 0.2, (2000, 3)), np.array([0.0, 0.0, -1.0]))
+
+
 def resolve_loader(spec: str) -> ModelLoader:
     """``"package.module:function"`` → the function."""
     import importlib
@@ -37,6 +49,11 @@ def resolve_loader(spec: str) -> ModelLoader:
     if not sep:
         raise ValueError(f"DME_MODEL_LOADER {spec!r}: expected 'module:function'")
     return getattr(importlib.import_module(module), name)
+
+
+def _log_failure(fut: asyncio.Future[None]) -> None:
+    if not fut.cancelled() and fut.exception() is not None:
+        log.warning("grid kernel warm-up failed: %s", fut.exception())
 
 
 @dataclass(eq=False)
@@ -79,6 +96,9 @@ class Runtime:
         except Exception as exc:  # start anyway: /healthz answers, /readyz says why it is not ready
             self.holder.last_error = str(exc)
             log.error("could not load artifact %s: %s", self.settings.artifact, exc)
+        # in the background on the loader thread: readiness does not wait for it, part requests do not queue on it
+        self._warm = asyncio.get_running_loop().run_in_executor(self.loader_executor, warm_grid_kernels)
+        self._warm.add_done_callback(_log_failure)
 
     async def stop(self) -> None:
         await self.batcher.stop()
