@@ -1,6 +1,7 @@
-"""``dme serve``: run the inference service with uvicorn (one worker; threads pinned by the settings).
+"""``dme serve``: run the inference service with uvicorn (threads pinned by the settings).
 
     dme serve --artifact artifacts/default --port 8000
+    DME_WORKERS=2 dme serve                      # two worker processes (each its own model, index and metrics)
     python -m service --artifact artifacts/default
 
 Every ``--option`` overrides the matching ``DME_*`` environment variable (see :mod:`service.config`).
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -89,6 +91,17 @@ def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
     return HeaderTimeoutH11Protocol
 
 
+def __getattr__(name: str) -> Any:
+    """``service.cli:EnvHeaderTimeoutProtocol`` — the protocol class built in each worker process of a
+    multi-worker server from its ``DME_HEADER_TIMEOUT_S`` (uvicorn imports it by name there; a class made by
+    :func:`header_timeout_protocol` cannot be pickled to a spawned worker)."""
+    if name == "EnvHeaderTimeoutProtocol":
+        from service.config import Settings
+
+        return header_timeout_protocol(Settings().header_timeout_s)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def uvicorn_options(settings: Any) -> dict[str, Any]:
     """Keyword arguments of ``uvicorn.run`` for these settings (listen address, logging, connection limits)."""
     return {
@@ -107,6 +120,7 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--host", default=None, help="listen address (DME_HOST, default 0.0.0.0)")
     parser.add_argument("--port", type=int, default=None, help="listen port (DME_PORT, default 8000)")
     parser.add_argument("--log-level", default=None, help="uvicorn log level (DME_LOG_LEVEL)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (DME_WORKERS, default 1)")
     return parser
 
 
@@ -123,11 +137,20 @@ def run(args: argparse.Namespace) -> int:
             "host": args.host,
             "port": args.port,
             "log_level": args.log_level,
+            "workers": getattr(args, "workers", None),
         }.items()
         if v is not None
     }
-    settings = Settings(**overrides)
-    uvicorn.run(create_app(settings), **uvicorn_options(settings))
+    settings = Settings(**overrides)  # validated here, before any worker starts
+    options = uvicorn_options(settings)
+    if settings.workers == 1:
+        uvicorn.run(create_app(settings), **options)
+        return 0
+    # Several processes: each worker builds the app from DME_* variables, so the command-line overrides go there.
+    for key, value in overrides.items():
+        os.environ[f"DME_{key.upper()}"] = str(value)
+    options["http"] = f"{__name__}:EnvHeaderTimeoutProtocol"
+    uvicorn.run("service.main:app_from_env", factory=True, workers=settings.workers, **options)
     return 0
 
 

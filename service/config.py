@@ -9,6 +9,7 @@
 | ``DME_MAX_BODY_BYTES`` | 64 MiB | request bodies above this are refused with 413 before being read whole |
 | ``DME_BODY_TIMEOUT_S`` | 30 | a request body not received whole within this many seconds → 408 (slow clients) |
 | ``DME_HEADER_TIMEOUT_S`` | 10 | a connection without a whole request head this long is closed (408; service/cli.py) |
+| ``DME_WORKERS`` | 1 | uvicorn worker processes (each its own model and index; ``/metrics`` per worker) |
 | ``DME_MAX_POINTS`` | 2,000,000 | points per cloud (scene or part); more → 413 |
 | ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
 | ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
@@ -44,6 +45,7 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 1024 * 1024, ge=1024)
     body_timeout_s: float = Field(30.0, gt=0.0)
     header_timeout_s: float = Field(10.0, gt=0.0)
+    workers: int = Field(1, ge=1, le=64)  # uvicorn worker processes (each loads its own model and index)
     max_points: int = Field(2_000_000, ge=1)
     top_k_cap: int = Field(10, ge=1, le=1000)
     torch_threads: int = Field(1, ge=1)

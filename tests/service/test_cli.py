@@ -131,3 +131,55 @@ def test_oversized_request_head_is_refused(url: str) -> None:
         data, took = read_until_closed(s)
     assert data.startswith(b"HTTP/1.1 400 "), data[:200]
     assert took < HEADER_S  # refused at once, not by the head deadline
+
+
+def read_proc(pid: int, name: str) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/{name}").read_bytes()
+    except OSError:  # gone, or not ours
+        return b""
+
+
+def python_pids() -> list[int]:
+    """Our ``python -m service`` processes."""
+    return [
+        int(p.name)
+        for p in Path("/proc").iterdir()
+        if p.name.isdigit() and b"-m\x00service" in read_proc(int(p.name), "cmdline")
+    ]
+
+
+def worker_pids(server_pid: int) -> list[int]:
+    """uvicorn's worker processes: children of the supervisor that are Python (not the resource tracker)."""
+    children = Path(f"/proc/{server_pid}/task/{server_pid}/children").read_text().split()
+    pids = []
+    for c in children:
+        cmd = read_proc(int(c), "cmdline")
+        if b"multiprocessing.spawn" in cmd or b"spawn_main" in cmd:
+            pids.append(int(c))
+    return pids
+
+
+def test_two_workers_serve_with_the_head_deadline(artifacts: dict[str, Path]) -> None:
+    """``DME_WORKERS=2``: two worker processes answer; the head deadline (built in each worker from the
+    environment) still closes a silent connection; inference works."""
+    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_HEADER_TIMEOUT_S": str(HEADER_S), "DME_WORKERS": "2"}
+    log = artifacts["root"] / "cli-workers.log"
+    with serve_in_subprocess(artifacts["a"], env, log_path=log, ready_timeout_s=120) as u:
+        port = urlparse(u).port
+        server = next(pid for pid in python_pids() if f"DME_PORT={port}".encode() in read_proc(pid, "environ"))
+        deadline = time.monotonic() + 60
+        while len(worker_pids(server)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert len(worker_pids(server)) == 2, Path(log).read_text()[-2000:]
+        import httpx
+
+        for _ in range(20):  # both workers ready (a request may land on either)
+            assert httpx.get(u + "/readyz", timeout=10).status_code == 200
+        pts = np.random.default_rng(0).random((200, 3), dtype=np.float32) * 0.1
+        body = {"points": pts.tolist(), "instruction": "pull the handle"}
+        r = httpx.post(u + "/v1/infer/part", json=body, timeout=30)
+        assert r.status_code == 200, r.text
+        with connect(u) as s:
+            data, took = read_until_closed(s)
+        assert data == b"" and HEADER_S * 0.8 <= took < HEADER_S + 3.0
