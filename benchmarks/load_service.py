@@ -11,10 +11,10 @@ generator runs in this process (asyncio + httpx) on the same machine as the serv
 competes for the CPU. ``--driver wrk`` drives the same requests with wrk (one thread, ``--concurrency``
 connections, ``benchmarks/wrk_post.lua``), which costs far less CPU; ``both`` runs httpx then wrk.
 
-``--workers N`` (N > 1) starts the server as ``uvicorn --factory service.main:app_from_env --workers N`` (h11,
-no request-head deadline of ``dme serve``): each worker has its own micro-batcher and its own Prometheus
-registry, so ``/metrics`` is per worker (whichever answers); the server CPU is then read from /proc over the
-whole process tree instead of ``process_cpu_seconds_total``.
+``--workers N`` (N > 1) starts the server as ``python -m service`` with ``DME_WORKERS=N`` (what ``dme serve
+--workers N`` runs): each worker has its own micro-batcher and its own Prometheus registry, so ``/metrics`` is
+per worker (whichever answers); the server CPU is then read from /proc over the whole process tree instead of
+``process_cpu_seconds_total``.
 """
 
 from __future__ import annotations
@@ -154,15 +154,14 @@ def _tree_cpu_seconds(pid: int) -> float:
 
 @contextlib.contextmanager
 def serve_workers(artifact: Path, env: dict[str, str], workers: int) -> Iterator[tuple[str, int]]:
-    """``uvicorn --factory service.main:app_from_env --workers N`` on a free port: (url, pid of the master)."""
+    """``python -m service`` with ``DME_WORKERS=N`` on a free port: (url, pid of the supervisor)."""
     from service.testing import REPO, free_port
 
     port = free_port()
     child_env = {**os.environ, "DME_ARTIFACT": str(artifact), "DME_LOG_LEVEL": "warning", **env}
+    child_env.update({"DME_HOST": "127.0.0.1", "DME_PORT": str(port), "DME_WORKERS": str(workers)})
     child_env["PYTHONPATH"] = os.pathsep.join([str(REPO), str(REPO / "clients"), child_env.get("PYTHONPATH", "")])
-    cmd = [sys.executable, "-m", "uvicorn", "--factory", "service.main:app_from_env", "--host", "127.0.0.1"]
-    cmd += ["--port", str(port), "--workers", str(workers), "--no-access-log", "--log-level", "warning"]
-    proc = subprocess.Popen(cmd, cwd=REPO, env=child_env)
+    proc = subprocess.Popen([sys.executable, "-m", "service"], cwd=REPO, env=child_env)
     url = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 300
