@@ -48,7 +48,7 @@ from dme.segmentation.scenes import SceneSegmentation, part_index, segment_scene
 
 PAPER_ROBOT = {"segmentation": 83.3, "inference": 91.1, "execution": 86.4}
 DTW_MT_THRESHOLD = 10.0
-Predict = Callable[[Pair, Part], Trajectory]
+Predict = Callable[[Pair, Part, np.ndarray], Trajectory]  # (pair, candidate part, its point indices in the scene)
 
 
 def _pct(k: int, n: int) -> float | None:
@@ -147,7 +147,7 @@ def _split_rows(
 
                 cand = ss.candidates[top]
                 part = Part(f"{p.part_name}@cand{top}", cand.part_points(), cand.frame, category=None)
-                traj = predict(p, part)
+                traj = predict(p, part, np.asarray(cand.indices))
                 in_true = transform(traj, invert_transform(p.part.frame) @ cand.frame)
                 expert = ds.demos[ds.expert_of[p.pair_id]].trajectory
                 row["dtw_mt"] = float(dtw_mt(in_true, expert))
@@ -301,7 +301,8 @@ def model_predictor(model: Any, ds: Dataset, train_objects: Iterable[str]) -> Pr
 
     The pool is the crowd demonstrations of the training objects' pairs, embedded once; a candidate's input is built
     as in training (``LoadedModel.pair_inputs`` with the scene's other points and the sensor in the candidate's
-    frame), and the pool trajectory with the highest similarity is returned, as a trajectory in the candidate frame.
+    frame — the candidate's own points, given by their scene indices, are left out of the context), and the pool
+    trajectory with the highest similarity is returned, as a trajectory in the candidate frame.
     """
     from dme.grids import to_part_frame
 
@@ -313,11 +314,13 @@ def model_predictor(model: Any, ds: Dataset, train_objects: Iterable[str]) -> Pr
     emb_t = model.embed_trajectories(model.trajectory_inputs(trajs))
     use_scene = bool(getattr(model.config.train, "use_scene", False))
 
-    def predict(pair: Pair, part: Part) -> Trajectory:
+    def predict(pair: Pair, part: Part, indices: np.ndarray) -> Trajectory:
         scene = ds.scenes.get(pair.object_id)
         kw: dict[str, Any] = {}
         if use_scene and scene is not None:
-            kw["scene_points"] = to_part_frame(scene.points, part.frame)
+            others = np.ones(len(scene.points), bool)
+            others[indices] = False  # as in training: the context is the scene's *other* points
+            kw["scene_points"] = to_part_frame(scene.points[others], part.frame)
             kw["sensor_origin"] = to_part_frame(scene.sensor_origin[None], part.frame)[0]
         pc, bow = model.pair_inputs(points=part.points, tokens=pair.instruction.tokens, **kw)
         z = model.embed_pairs(pc, bow)
@@ -341,7 +344,7 @@ def fold_predictors(ds: Dataset, folds: Sequence[int], seed: int = 0, method: st
         loaded = LoadedModel(network=t.network, config=t.config, vocab=t.vocab, norm=t.norm, meta={}, path=Path("."))
         predict = model_predictor(loaded, ds, split.train_objects)
         by_object.update(dict.fromkeys(split.test_objects, predict))
-    return lambda pair, part: by_object[pair.object_id](pair, part)
+    return lambda pair, part, indices: by_object[pair.object_id](pair, part, indices)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -72,7 +72,7 @@ def test_second_segmentation_and_reexpressed_demos(toy_dataset: Dataset) -> None
 def test_segmentation_report_with_oracle_predictor(toy_dataset: Dataset) -> None:
     ds = toy_dataset
 
-    def oracle(pair: Pair, part: Part) -> Trajectory:  # the expert demo, expressed in the candidate's frame
+    def oracle(pair: Pair, part: Part, indices: np.ndarray) -> Trajectory:  # the expert demo, in the candidate frame
         expert = ds.demos[ds.expert_of[pair.pair_id]].trajectory
         return transform(expert, invert_transform(part.frame) @ pair.part.frame)
 
@@ -83,3 +83,38 @@ def test_segmentation_report_with_oracle_predictor(toy_dataset: Dataset) -> None
     assert overall["trajectory"] == 100.0
     assert all(r["dtw_mt"] < 1e-6 for r in report["rows"])
     assert "| **all** |" in report_markdown(report)
+
+
+def test_model_predictor_context_leaves_the_candidate_out(toy_dataset: Dataset) -> None:
+    """The end-to-end predictor builds a candidate's input as training does: the scene's *other* points only."""
+    from types import SimpleNamespace
+
+    from dme.segmentation.evaluate import model_predictor
+
+    ds = toy_dataset
+    seen: dict[str, int] = {}
+
+    class Model:
+        config = SimpleNamespace(train=SimpleNamespace(use_scene=True))
+
+        def trajectory_inputs(self, trajs: list[Trajectory]) -> np.ndarray:
+            return np.zeros((len(trajs), 3), np.float32)
+
+        def embed_trajectories(self, x: np.ndarray) -> np.ndarray:
+            return np.eye(len(x), 3, dtype=np.float32)
+
+        def pair_inputs(
+            self, points: np.ndarray, tokens: list[str], scene_points: np.ndarray, sensor_origin: np.ndarray
+        ):
+            seen["scene_points"] = len(scene_points)
+            return np.zeros((1, 3), np.float32), np.zeros((1, 1), np.float32)
+
+        def embed_pairs(self, pc: np.ndarray, bow: np.ndarray) -> np.ndarray:
+            return np.ones((1, 3), np.float32)
+
+    pair = next(p for p in ds.pairs if p.object_id == "b" and p.part is not None)
+    scene = ds.scenes[pair.object_id]
+    indices = np.flatnonzero(scene.labels == scene.part_names.index(pair.part_name or pair.part.name))
+    predict = model_predictor(Model(), ds, {o for o in {q.object_id for q in ds.pairs} if o != "b"})
+    predict(pair, pair.part, indices)
+    assert seen["scene_points"] == len(scene.points) - len(indices) > 0
