@@ -268,24 +268,75 @@ def _box_block_counts(lo: np.ndarray, hi: np.ndarray, fine: bool) -> np.ndarray:
     return (ov[:, 0].T @ yz).reshape((COARSE,) * 3)
 
 
-def _box_block_sums(grid: np.ndarray, lo: np.ndarray, fine: bool) -> np.ndarray:
-    """(10,10,10) float64: sums of the cells of ``grid`` (a box of cells starting at cell ``lo``) per coarse (or
-    fine) block, as three matrix products with the 0/1 cell-to-block membership of each axis."""
-    start, size = (_FINE_LO, 4) if fine else (0, N_CELLS // COARSE)
-    m = []
-    for a in range(3):
-        b = (np.arange(int(lo[a]), int(lo[a]) + grid.shape[a]) - start) // size
-        inside = (b >= 0) & (b < COARSE)
-        if not inside.any():
-            return np.zeros((COARSE,) * 3)
-        member = np.zeros((grid.shape[a], COARSE))
-        member[np.nonzero(inside)[0], b[inside]] = 1.0
-        m.append(member)
+@numba.njit(cache=True, nogil=True)
+def _correlate_rows(a, w, out, acc):  # type: ignore[no-untyped-def]
+    """``out[t] = float32(a[t]·w[r] + Σ_{j=r..1} (a[t−j] + a[t+j])·w[r−j])`` over the rows ``t`` of the 2-D float32
+    ``a`` (zero outside), in float64: scipy.ndimage's ``correlate1d`` arithmetic for a symmetric odd kernel, in
+    its order, but vectorised across each row (``acc``: a float64 scratch row)."""
+    r = (len(w) - 1) // 2
+    n, m = a.shape
+    for t in range(n):
+        for i in range(m):
+            acc[i] = np.float64(a[t, i]) * w[r]
+        for j in range(r, 0, -1):
+            wj = w[r - j]
+            lo, hi = t - j, t + j
+            if lo >= 0 and hi < n:
+                for i in range(m):
+                    acc[i] += (np.float64(a[lo, i]) + np.float64(a[hi, i])) * wj
+            elif lo >= 0:  # the other tap is padding: x + 0.0 == x for the non-negative values here
+                for i in range(m):
+                    acc[i] += np.float64(a[lo, i]) * wj
+            elif hi < n:
+                for i in range(m):
+                    acc[i] += np.float64(a[hi, i]) * wj
+        for i in range(m):
+            out[t, i] = np.float32(acc[i])
+
+
+@numba.njit(cache=True, nogil=True)
+def _spread_box(sub, k):  # type: ignore[no-untyped-def]
+    """The three ``ndimage.convolve1d(sub, k, axis, mode="constant")`` passes of :func:`spread` on a box of
+    non-negative float32 counts, bit-identical (``tests/test_grids_sparse.py``), ≈ 3× faster on a part's box."""
+    w = k.astype(np.float64)
+    n0, n1, n2 = sub.shape
+    a = np.ascontiguousarray(sub)
+    b = np.empty_like(a)
+    acc = np.empty(max(n1 * n2, n0 * n1, 1))
+    _correlate_rows(a.reshape(n0, n1 * n2), w, b.reshape(n0, n1 * n2), acc)
+    for x in range(n0):
+        _correlate_rows(b[x], w, a[x], acc)
+    t = np.ascontiguousarray(a.transpose(2, 0, 1)).reshape(n2, n0 * n1)
+    u = np.empty_like(t)
+    _correlate_rows(t, w, u, acc)
+    return np.ascontiguousarray(u.reshape(n2, n0, n1).transpose(1, 2, 0))
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_sums(grid, lo, fine_lo):  # type: ignore[no-untyped-def]
+    """(coarse, fine) (10,10,10) float64 sums of the cells of ``grid`` (a box of cells starting at cell ``lo``)
+    per coarse block (10 cells a side) and per fine block (4 cells a side, the central 40³ from ``fine_lo``)."""
+    coarse = np.zeros((10, 10, 10))
+    fine = np.zeros((10, 10, 10))
     nx, ny, nz = grid.shape
-    t = grid.reshape(nx * ny, nz).astype(np.float64) @ m[2]  # [x, y, c]
-    t = t.reshape(nx, ny, COARSE).transpose(0, 2, 1).reshape(nx * COARSE, ny) @ m[1]  # [x, c, b]
-    t = t.reshape(nx, COARSE * COARSE).T @ m[0]  # [(c, b), a]
-    return np.ascontiguousarray(t.reshape(COARSE, COARSE, COARSE).transpose(2, 1, 0))
+    cz = np.empty(nz, np.int64)
+    fz = np.empty(nz, np.int64)
+    for z in range(nz):
+        cz[z] = (lo[2] + z) // 10
+        fz[z] = (lo[2] + z - fine_lo) // 4 if 0 <= lo[2] + z - fine_lo < 40 else -1
+    for x in range(nx):
+        cx = (lo[0] + x) // 10
+        fx = (lo[0] + x - fine_lo) // 4 if 0 <= lo[0] + x - fine_lo < 40 else -1
+        for y in range(ny):
+            cy = (lo[1] + y) // 10
+            fy = (lo[1] + y - fine_lo) // 4 if 0 <= lo[1] + y - fine_lo < 40 else -1
+            for z in range(nz):
+                v = np.float64(grid[x, y, z])
+                if v != 0.0:
+                    coarse[cx, cy, cz[z]] += v
+                    if fx >= 0 and fy >= 0 and fz[z] >= 0:
+                        fine[fx, fy, fz[z]] += v
+    return coarse, fine
 
 
 @numba.njit(cache=True, nogil=True)
@@ -520,9 +571,7 @@ def _compact_sparse(
         s_hi = np.minimum(ijk.max(0) + r_spread + 1, n)
         sub = np.zeros(tuple(s_hi - s_lo), np.float32)
         sub[tuple((ijk - s_lo).T)] = counts.astype(np.float32)
-        k = spread_kernel_1d(config)
-        for axis in range(3):
-            sub = ndimage.convolve1d(sub, k, axis=axis, mode="constant", cval=0.0)
+        sub = _spread_box(sub, spread_kernel_1d(config))
         m = float(sub.max())
         if m > 0:
             sub /= m
@@ -564,8 +613,9 @@ def _compact_sparse(
         if scene is not None:
             mark = context if hollow_e is None else (context | hollow_e)
             np.maximum(grid, np.float32(config.context_value), out=grid, where=mark & ~part)
-        for f in (0, 1):
-            sums[f] += _box_block_sums(grid, e_lo, bool(f))
+        coarse_sums, fine_sums = _block_sums(grid, e_lo.astype(np.int64), _FINE_LO)
+        sums[0] += coarse_sums
+        sums[1] += fine_sums
     ctx = float(np.float32(config.context_value))
     coarse = (sums[0] + ctx * hollow_outside[0]) / float((N_CELLS // COARSE) ** 3)
     fine = (sums[1] + ctx * hollow_outside[1]) / 64.0

@@ -15,6 +15,7 @@
 | ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
 | ``DME_EMBED_PRECISION`` | ``fp32`` | query embedding (Φ_PL): ``fp32``, ``bf16`` or ``int8``; library stays fp32 (*) |
 | ``DME_SEGMENTATION_WORKERS`` | 1 | threads for Open3D/segmentation and input preparation |
+| ``DME_INLINE_PART_POINTS`` | 4,096 | parts of at most this many points get their grids on the event loop (**) |
 | ``DME_BATCH_MAX_SIZE`` / ``DME_BATCH_MAX_DELAY_MS`` | 64 / 2.0 | micro-batching: max batch, max wait (ms) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
@@ -25,6 +26,9 @@
 (*) ``bf16`` only on CPUs with native bfloat16 (AVX512-BF16 / AMX), ``int8`` = torch dynamic quantisation; a
 precision the CPU or the model cannot run refuses the artifact (``/readyz`` says why), never a silent fallback.
 ``/v1/index`` shows the precision in use. Agreement with fp32 and speed: docs/benchmarks.md, "Inference speed".
+
+(**) ≈ 0.25–2.5 ms for such a part, less than handing it to a thread (and taking the GIL back) costs; larger
+parts and scene steps use the worker threads; 0 = always the threads.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ class Settings(BaseSettings):
     faiss_threads: int = Field(1, ge=1)
     embed_precision: Literal["fp32", "bf16", "int8"] = "fp32"  # dme.model.checkpoint.PRECISIONS
     segmentation_workers: int = Field(1, ge=1)
+    inline_part_points: int = Field(4096, ge=0)
     batch_max_size: int = Field(64, ge=1)
     batch_max_delay_ms: float = Field(2.0, ge=0.0)
     api_key: SecretStr | None = None

@@ -141,13 +141,20 @@ async def retrieve(
     timer: Timer,
     scene_points: np.ndarray | None = None,
     sensor_origin: np.ndarray | None = None,
+    inline_max_points: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(scores, ids) of the top k (at least 2 are searched so a confidence gap exists)."""
-    loop = asyncio.get_running_loop()
+    """(scores, ids) of the top k (at least 2 are searched so a confidence gap exists). Inputs of a part of at
+    most ``inline_max_points`` points without scene context are computed on the event loop, others on
+    ``executor``."""
     tokens = tokenize(instruction)
-    pc, bow = await loop.run_in_executor(
-        executor, part_inputs, artifact.model, part_points, tokens, scene_points, sensor_origin
-    )
+    if scene_points is None and len(part_points) <= inline_max_points:
+        # a small part without scene context costs ~0.3 ms: less than handing it to a thread and taking the GIL
+        # back (the event loop would wait out the other thread's GIL switch interval on every socket call)
+        pc, bow = part_inputs(artifact.model, part_points, tokens)
+    else:
+        pc, bow = await asyncio.get_running_loop().run_in_executor(
+            executor, part_inputs, artifact.model, part_points, tokens, scene_points, sensor_origin
+        )
     timer.lap("inputs")
     kk = min(max(k, 2), len(artifact.library))
     scores, ids = await batcher.submit(artifact, pc, bow, kk)
@@ -164,9 +171,12 @@ async def infer_part(
     k: int,
     frame: np.ndarray | None,
     timer: Timer,
+    inline_max_points: int = 0,
 ) -> dict[str, Any]:
     T = np.eye(4) if frame is None else frame
-    scores, ids = await retrieve(artifact, batcher, executor, points, instruction, k, timer)
+    scores, ids = await retrieve(
+        artifact, batcher, executor, points, instruction, k, timer, inline_max_points=inline_max_points
+    )
     doc = {
         "instruction": instruction,
         "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], T),

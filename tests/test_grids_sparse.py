@@ -111,3 +111,37 @@ def test_numba_projection_matches_numpy_bit_for_bit() -> None:
     for n in range(0, len(pts), 97):
         u, v, d, f = grids._project_one(pts[n, 0], pts[n, 1], pts[n, 2], o32, rays.basis, np.float32(rays.bin_size))
         assert (u, v, f) == (uv[n, 0], uv[n, 1], front[n]) and np.float32(d) == depth[n]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_numba_spread_matches_scipy_bit_for_bit(seed: int) -> None:
+    """The sparse path's vectorised spreading reproduces the reference's three ``ndimage.convolve1d`` passes
+    exactly, on boxes thinner than the kernel too."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(s) for s in rng.integers(1, 40, 3))
+    sub = np.zeros(shape, np.float32)
+    n = int(rng.integers(1, 500))
+    np.add.at(sub, tuple(rng.integers(0, s, n) for s in shape), rng.integers(1, 6, n).astype(np.float32))
+    config = GridConfig(spread_radius_cells=int(rng.integers(1, 7)), spread_decay_cells=float(rng.uniform(0.5, 2)))
+    k = grids.spread_kernel_1d(config)
+    ref = sub
+    for axis in range(3):
+        ref = ndimage.convolve1d(ref, k, axis=axis, mode="constant", cval=0.0)
+    got = grids._spread_box(sub, k)
+    assert got.dtype == np.float32 and got.shape == shape
+    assert np.array_equal(got, ref)
+
+
+def test_block_sums_match_reshape_sums() -> None:
+    """The numba block sums of a box placed at ``lo`` equal summing the blocks of the whole cube."""
+    rng = np.random.default_rng(3)
+    box = rng.random((23, 37, 15)).astype(np.float32)
+    lo = np.array([4, 51, 33])
+    cube = np.zeros((100, 100, 100), np.float64)
+    cube[4:27, 51:88, 33:48] = box
+    coarse, fine = grids._block_sums(box, lo, grids._FINE_LO)
+    np.testing.assert_allclose(coarse, cube.reshape(10, 10, 10, 10, 10, 10).sum(axis=(1, 3, 5)), rtol=1e-12)
+    central = cube[30:70, 30:70, 30:70].reshape(10, 4, 10, 4, 10, 4).sum(axis=(1, 3, 5))
+    np.testing.assert_allclose(fine, central, rtol=1e-12)

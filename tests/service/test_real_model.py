@@ -73,3 +73,27 @@ def test_part_and_scene_with_the_real_model(real_artifact: Path, real_server: st
     assert step.segment.point_indices.max() < len(scene.points)
     assert len(step.trajectories) == 1 and np.isfinite(step.best.score)
     assert tokenize(step.instruction)
+
+
+@pytest.mark.slow
+def test_part_inputs_inline_and_on_the_worker_thread_agree(real_artifact: Path, real_server: str) -> None:
+    """``DME_INLINE_PART_POINTS=0`` (every part's grids on the worker thread) answers exactly as the default
+    (small parts on the event loop), and a part above the threshold takes the thread path of the same server."""
+    ds = load_dataset("synthetic", **OPTIONS)
+    pair = ds.pairs[0]
+    assert pair.part is not None and len(pair.part.points) <= 4096
+    text = pair.instruction.text or " ".join(pair.instruction.tokens)
+    big = np.repeat(pair.part.points, 4096 // len(pair.part.points) + 1, axis=0)  # same cells, > 4096 points
+    with DMEClient(real_server, timeout=120) as c:
+        inline = c.infer_part(pair.part.points, text, k=3)
+        big_default = c.infer_part(big, text, k=3)
+    env = {"DME_INLINE_PART_POINTS": "0"}
+    with serve_in_subprocess(real_artifact, env, ready_timeout_s=120) as url, DMEClient(url, timeout=120) as c:
+        threaded = c.infer_part(pair.part.points, text, k=3)
+    assert [t.id for t in inline.trajectories] == [t.id for t in threaded.trajectories]
+    assert [t.score for t in inline.trajectories] == [t.score for t in threaded.trajectories]
+    # every cell's count times the same factor: the normalised grid, hence the answer, is the same up to rounding
+    assert [t.id for t in big_default.trajectories] == [t.id for t in inline.trajectories]
+    np.testing.assert_allclose(
+        [t.score for t in big_default.trajectories], [t.score for t in inline.trajectories], rtol=1e-4, atol=1e-5
+    )

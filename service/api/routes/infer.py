@@ -81,7 +81,15 @@ async def infer_part_route(request: Request) -> Response:
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
         timer.lap("parse")
         doc = await infer_part(
-            art, runtime.batcher, runtime.cpu_executor, req.points, req.instructions[0], req.k, req.frame, timer
+            art,
+            runtime.batcher,
+            runtime.cpu_executor,
+            req.points,
+            req.instructions[0],
+            req.k,
+            req.frame,
+            timer,
+            inline_max_points=s.inline_part_points,
         )
     finally:
         runtime.in_flight -= 1
