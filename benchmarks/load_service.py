@@ -4,6 +4,7 @@
     python benchmarks/load_service.py --url http://127.0.0.1:8000 --route part     # an already running one
     python benchmarks/load_service.py --artifact artifacts/default --concurrency 32 --seconds 30 --route both
     python benchmarks/load_service.py --driver both --workers 2      # + wrk (apt-get install wrk), 2 workers
+    python benchmarks/load_service.py --driver wrk --route part --repeats 5    # 5 runs and their median
 
 Part requests send a synthetic part (points in its part frame, raw float32); scene requests send a scene of
 ``--scene-points`` points (a synthetic scene up-sampled with jitter to 100k by default). The default load
@@ -28,6 +29,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import ExitStack
@@ -123,6 +125,23 @@ def run_wrk(
     }
 
 
+def connections_per_worker(pid: int | None) -> dict[int, int]:
+    """Established connections of each worker process of the supervisor ``pid`` (empty for one process)."""
+    if pid is None:
+        return {}
+    try:
+        import psutil
+
+        children = psutil.Process(pid).children()
+        return {
+            c.pid: sum(1 for k in c.net_connections(kind="tcp") if k.status == psutil.CONN_ESTABLISHED)
+            for c in children
+            if any("spawn_main" in a for a in c.cmdline())
+        }
+    except Exception:  # psutil missing or a worker gone: the split is informational only
+        return {}
+
+
 def server_cpu_seconds(url: str, pid: int | None = None) -> float:
     """The server's CPU seconds: its /metrics ``process_cpu_seconds_total``, or with ``pid`` the /proc CPU time of
     that process and all its descendants (several uvicorn workers)."""
@@ -195,6 +214,7 @@ def main() -> None:
     ap.add_argument("--server-env", action="append", default=[], metavar="KEY=VALUE", help="DME_* for the server")
     ap.add_argument("--driver", choices=["httpx", "wrk", "both"], default="httpx", help="load generator")
     ap.add_argument("--workers", type=int, default=1, help="uvicorn workers of the started server")
+    ap.add_argument("--repeats", type=int, default=1, help="runs per route and driver; the median is printed too")
     args = ap.parse_args()
 
     part, text, scene, origin, scene_text = synthetic_inputs(args.scene_points)
@@ -222,20 +242,36 @@ def main() -> None:
             body = np.ascontiguousarray(pts, "<f4").tobytes()
             asyncio.run(run_load(url, path, body, params, min(4, args.concurrency), 2.0, args.timeout))  # warm-up
             for driver in drivers:
-                load0 = os.getloadavg()[0]
-                cpu0 = server_cpu_seconds(url, pid)
-                if driver == "wrk":
-                    res = run_wrk(url, path, body, params, args.concurrency, secs, args.timeout)
-                else:
-                    res = asyncio.run(run_load(url, path, body, params, args.concurrency, secs, args.timeout))
-                cpu_ms = (server_cpu_seconds(url, pid) - cpu0) / max(1, res["requests"] + res["errors"]) * 1000
-                print(
-                    f"{path:<16} {driver:<5} {len(pts):>7} pts  {res['requests']:>6} ok in {res['elapsed_s']:.1f} s"
-                    f"  {res['rps']:8.1f} req/s  p50 {res['p50_ms']:8.1f} ms  p99 {res['p99_ms']:8.1f} ms  "
-                    f"errors {res['errors']} {res['error_kinds'] or ''}  server CPU {cpu_ms:.2f} ms/request  "
-                    f"load {load0:.2f} -> {os.getloadavg()[0]:.2f}",
-                    flush=True,
-                )
+                results = []
+                for _ in range(args.repeats):
+                    load0 = os.getloadavg()[0]
+                    cpu0 = server_cpu_seconds(url, pid)
+                    split: dict[int, int] = {}
+                    probe = threading.Timer(min(1.0, secs / 2), lambda s=split: s.update(connections_per_worker(pid)))
+                    probe.start()
+                    if driver == "wrk":
+                        res = run_wrk(url, path, body, params, args.concurrency, secs, args.timeout)
+                    else:
+                        res = asyncio.run(run_load(url, path, body, params, args.concurrency, secs, args.timeout))
+                    probe.join()
+                    cpu_ms = (server_cpu_seconds(url, pid) - cpu0) / max(1, res["requests"] + res["errors"]) * 1000
+                    results.append(res)
+                    print(
+                        f"{path:<16} {driver:<5} {len(pts):>7} pts  {res['requests']:>6} ok in "
+                        f"{res['elapsed_s']:.1f} s  {res['rps']:8.1f} req/s  p50 {res['p50_ms']:8.1f} ms  "
+                        f"p99 {res['p99_ms']:8.1f} ms  errors {res['errors']} {res['error_kinds'] or ''}  "
+                        f"server CPU {cpu_ms:.2f} ms/request  load {load0:.2f} -> {os.getloadavg()[0]:.2f}"
+                        + (f"  connections per worker {sorted(split.values())}" if len(split) > 1 else ""),
+                        flush=True,
+                    )
+                if len(results) > 1:
+                    med = {k: float(np.median([r[k] for r in results])) for k in ("rps", "p50_ms", "p99_ms")}
+                    print(
+                        f"{path:<16} {driver:<5} median of {len(results)}: {med['rps']:8.1f} req/s  "
+                        f"p50 {med['p50_ms']:8.1f} ms  p99 {med['p99_ms']:8.1f} ms  "
+                        f"errors {sum(int(r['errors']) for r in results)}",
+                        flush=True,
+                    )
         m = httpx.get(url + "/metrics").text
         stage = [
             ln

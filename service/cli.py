@@ -17,6 +17,11 @@ Connection limits (uvicorn 0.56 over h11; uvicorn itself has no header-read time
 * a request head still incomplete after 16 KiB (h11's incomplete-event limit): 400 at once.
 * shutdown (SIGTERM): stop accepting, close idle connections, then wait at most ``GRACEFUL_SHUTDOWN_S`` for
   in-flight requests before cancelling them.
+* several workers (``DME_WORKERS`` > 1): each worker listens on its own socket bound with ``SO_REUSEPORT``
+  (:class:`ReusePortListener`), so the kernel spreads new connections over the workers by their addresses. On
+  uvicorn's shared socket, whichever worker woke first accepted a whole burst: of 32 keep-alive connections
+  opened at once, splits of 32/0, 25/7 and 22/10 were seen, with one worker saturated and the other idle.
+  Without ``SO_REUSEPORT`` (or with port 0) the shared socket is used.
 * Not set: ``limit_concurrency`` (it counts open connections, so stalled clients would turn healthy requests
   into 503s) — cap connections per client in a reverse proxy in front of the service.
 """
@@ -25,7 +30,10 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import logging
 import os
+import socket
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -91,6 +99,74 @@ def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
     return HeaderTimeoutH11Protocol
 
 
+STARTUP_FAILURE = 3  # uvicorn's exit code for a worker that cannot start: the supervisor stops, no restart loop
+
+
+def bind_reuseport(host: str, port: int) -> socket.socket:
+    """A TCP socket bound to (host, port) with ``SO_REUSEADDR`` and ``SO_REUSEPORT`` (not listening yet)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    try:
+        sock.bind((host, port))
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+def _worker_listener(host: str, port: int) -> socket.socket:
+    """Unpickled in each spawned worker: its own ``SO_REUSEPORT`` socket (a failure ends the worker as a startup
+    failure, so the supervisor stops instead of restarting it forever)."""
+    try:
+        return bind_reuseport(host, port)
+    except OSError as exc:
+        logging.getLogger("uvicorn.error").error("worker cannot listen on %s:%s: %s", host, port, exc)
+        sys.exit(STARTUP_FAILURE)
+
+
+class ReusePortListener:
+    """Stands in for the listening socket uvicorn's supervisor hands to each worker process: pickled to the
+    spawned worker as "bind a new ``SO_REUSEPORT`` socket there", so every worker has its own listen queue and
+    the kernel balances connections between them (see the module docstring)."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self.host, self.port = host, port
+
+    def __reduce__(self) -> tuple[Any, tuple[str, int]]:
+        return _worker_listener, (self.host, self.port)
+
+
+def reuseport_supported(port: int) -> bool:
+    return hasattr(socket, "SO_REUSEPORT") and port != 0
+
+
+def serve_workers(app: str, workers: int, options: dict[str, Any]) -> None:
+    """uvicorn's multi-process supervisor over per-worker ``SO_REUSEPORT`` sockets. The supervisor itself holds
+    one bound (never listening) socket of the group: it reserves the port across worker restarts and fails
+    fast, with the reason, when the port is taken."""
+    import uvicorn
+    from uvicorn.supervisors import Multiprocess
+
+    config = uvicorn.Config(app, factory=True, workers=workers, **options)
+    try:
+        reserve = bind_reuseport(config.host, config.port)
+    except OSError as exc:
+        logging.getLogger("uvicorn.error").error("cannot listen on %s:%s: %s", config.host, config.port, exc)
+        raise SystemExit(STARTUP_FAILURE) from exc
+    logging.getLogger("uvicorn.error").info(
+        "Uvicorn running on http://%s:%d with %d workers, one SO_REUSEPORT socket each", config.host, config.port,
+        workers,
+    )  # fmt: skip
+    try:
+        Multiprocess(config, sockets=[ReusePortListener(config.host, config.port)]).run()  # type: ignore[list-item]
+    except KeyboardInterrupt:
+        pass
+    finally:
+        reserve.close()
+
+
 def __getattr__(name: str) -> Any:
     """``service.cli:EnvHeaderTimeoutProtocol`` — the protocol class built in each worker process of a
     multi-worker server from its ``DME_HEADER_TIMEOUT_S`` (uvicorn imports it by name there; a class made by
@@ -151,7 +227,10 @@ def run(args: argparse.Namespace) -> int:
     for key, value in overrides.items():
         os.environ[f"DME_{key.upper()}"] = str(value)
     options["http"] = f"{__name__}:EnvHeaderTimeoutProtocol"
-    uvicorn.run("service.main:app_from_env", factory=True, workers=settings.workers, **options)
+    if reuseport_supported(settings.port):
+        serve_workers("service.main:app_from_env", settings.workers, options)
+    else:
+        uvicorn.run("service.main:app_from_env", factory=True, workers=settings.workers, **options)
     return 0
 
 

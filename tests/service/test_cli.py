@@ -183,3 +183,58 @@ def test_two_workers_serve_with_the_head_deadline(artifacts: dict[str, Path]) ->
         with connect(u) as s:
             data, took = read_until_closed(s)
         assert data == b"" and HEADER_S * 0.8 <= took < HEADER_S + 3.0
+        # each worker listens on its own SO_REUSEPORT socket: 16 connections opened at once land on both (the
+        # kernel hashes their addresses; all on one worker has probability 2⁻¹⁵). uvicorn's shared socket gave
+        # 32/0 splits, whichever worker woke first accepting the whole burst.
+        import psutil
+
+        socks = [connect(u) for _ in range(16)]
+        try:
+            for c in socks:
+                c.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+            for c in socks:
+                assert b" 200 " in read_response(c).split(b"\r\n", 1)[0]
+            per_worker = {
+                w: sum(
+                    1
+                    for conn in psutil.Process(w).net_connections(kind="tcp")
+                    if conn.status == psutil.CONN_ESTABLISHED and conn.laddr and conn.laddr.port == port
+                )
+                for w in worker_pids(server)
+            }
+        finally:
+            for c in socks:
+                c.close()
+        assert sum(per_worker.values()) == 16 and min(per_worker.values()) >= 1, per_worker
+
+
+def test_two_workers_fail_fast_when_the_port_is_taken(artifacts: dict[str, Path]) -> None:
+    """A port already in use ends ``DME_WORKERS=2`` at once with uvicorn's startup-failure code and the reason,
+    not in a loop of restarted workers."""
+    import os
+    import subprocess
+    import sys
+
+    from service.testing import REPO
+
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]
+    env = {
+        **os.environ,
+        "DME_ARTIFACT": str(artifacts["a"]),
+        "DME_MODEL_LOADER": LINEAR_LOADER,
+        "DME_HOST": "127.0.0.1",
+        "DME_PORT": str(port),
+        "DME_WORKERS": "2",
+        "PYTHONPATH": f"{REPO}:{REPO / 'clients'}",
+    }
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "service"], cwd=REPO, env=env, capture_output=True, text=True, timeout=60
+        )
+    finally:
+        taken.close()
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    assert f"cannot listen on 127.0.0.1:{port}" in proc.stderr
