@@ -14,7 +14,9 @@ Connection limits (uvicorn 0.56 over h11; uvicorn itself has no header-read time
   (:func:`header_timeout_protocol`).
 * ``DME_BODY_TIMEOUT_S`` (30 s, in the app): the body must arrive whole within it, else 408.
 * keep-alive: an idle connection after a response is closed after ``TIMEOUT_KEEP_ALIVE_S`` (5 s).
-* a request head still incomplete after 16 KiB (h11's incomplete-event limit): 400 at once.
+* a request head (request line and headers) over ``MAX_HEAD_BYTES`` (16 KiB): 400 at once, whether it arrives
+  in pieces or in one read (h11's own limit only bounds an *incomplete* head, so a whole oversized head that came
+  in one read used to be served — which one happened depended on the timing of the reads).
 * shutdown (SIGTERM): stop accepting, close idle connections, then wait at most ``GRACEFUL_SHUTDOWN_S`` for
   in-flight requests before cancelling them.
 * several workers (``DME_WORKERS`` > 1): each worker listens on its own socket bound with ``SO_REUSEPORT``
@@ -40,6 +42,14 @@ from typing import Any
 TIMEOUT_KEEP_ALIVE_S = 5
 GRACEFUL_SHUTDOWN_S = 30
 HEADER_TIMEOUT_S = 10.0  # default when the settings have no header_timeout_s
+MAX_HEAD_BYTES = 16 * 1024  # h11's default max_incomplete_event_size, now enforced on whole heads too
+
+
+def head_too_large(buffered: bytes, limit: int = MAX_HEAD_BYTES) -> bool:
+    """Whether the request head at the start of ``buffered`` is (or, still incomplete, already is) over ``limit``
+    bytes, its blank line included."""
+    end = buffered.find(b"\r\n\r\n", 0, limit + 1)
+    return (end < 0 and len(buffered) > limit) or end + 4 > limit
 
 
 def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
@@ -65,8 +75,13 @@ def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
             self._arm()
 
         def data_received(self, data: bytes) -> None:
-            if self._head_timer is None and self.conn.their_state is h11.IDLE:
-                self._arm()  # the first bytes of the next head on a kept-alive connection
+            if self.conn.their_state is h11.IDLE:
+                if self._head_timer is None:
+                    self._arm()  # the first bytes of the next head on a kept-alive connection
+                pending = self.conn.trailing_data[0]
+                if head_too_large(bytes(pending) + data if pending else data):
+                    self._refuse_head()
+                    return
             super().data_received(data)
 
         def handle_events(self) -> None:
@@ -75,6 +90,10 @@ def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
                 self._disarm()
 
         def on_response_complete(self) -> None:
+            pending = self.conn.trailing_data[0]  # a pipelined next head, parsed by super() below
+            if pending and not self.transport.is_closing() and head_too_large(bytes(pending)):
+                self._refuse_head()
+                return
             super().on_response_complete()  # idle now: uvicorn's keep-alive timeout applies
             if not self.transport.is_closing() and self.conn.their_state is h11.IDLE and self.conn.trailing_data[0]:
                 self._arm()  # part of a pipelined head is already buffered
@@ -82,6 +101,15 @@ def header_timeout_protocol(timeout_s: float) -> type[asyncio.Protocol]:
         def connection_lost(self, exc: Exception | None) -> None:
             self._disarm()
             super().connection_lost(exc)
+
+        def _refuse_head(self) -> None:
+            self._disarm()
+            msg = f"request head (request line and headers) larger than {MAX_HEAD_BYTES} bytes".encode()
+            self.transport.write(
+                b"HTTP/1.1 400 Bad Request\r\ncontent-type: text/plain; charset=utf-8\r\n"
+                b"connection: close\r\ncontent-length: " + str(len(msg)).encode() + b"\r\n\r\n" + msg
+            )
+            self.transport.close()
 
         def _head_timed_out(self) -> None:
             self._head_timer = None

@@ -133,6 +133,36 @@ def test_oversized_request_head_is_refused(url: str) -> None:
     assert took < HEADER_S  # refused at once, not by the head deadline
 
 
+def test_whole_oversized_head_in_one_read_is_refused_too(url: str) -> None:
+    """A complete head over 16 KiB sent at once is refused like an incomplete one (h11 alone parsed it when it
+    arrived in one read); a 15 KiB head is served; a pipelined oversized head after a good request gets the good
+    answer, then 400."""
+    big = b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 20_000 + b"\r\n\r\n"
+    with connect(url) as s:
+        s.sendall(big)
+        data, _ = read_until_closed(s)
+    assert data.startswith(b"HTTP/1.1 400 ") and b"larger than 16384 bytes" in data, data[:200]
+    with connect(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 15_000 + b"\r\n\r\n")
+        assert read_response(s).startswith(b"HTTP/1.1 200 ")
+    with connect(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n" + big)
+        data, _ = read_until_closed(s)
+    first, _, rest = data.partition(b'{"status":"ok"}')
+    assert first.startswith(b"HTTP/1.1 200 ") and rest.startswith(b"HTTP/1.1 400 "), data[:400]
+
+
+def test_head_size_limit_boundary() -> None:
+    from service.cli import MAX_HEAD_BYTES, head_too_large
+
+    line = b"GET / HTTP/1.1\r\nX: "
+    exact = line + b"a" * (MAX_HEAD_BYTES - len(line) - 4) + b"\r\n\r\n"
+    assert len(exact) == MAX_HEAD_BYTES and not head_too_large(exact + b"body" * 10_000)
+    assert head_too_large(line + b"a" * (MAX_HEAD_BYTES - len(line) - 3) + b"\r\n\r\n")
+    assert not head_too_large(line + b"a" * 100)  # incomplete, still small
+    assert head_too_large(line + b"a" * MAX_HEAD_BYTES)  # incomplete, already too large
+
+
 def read_proc(pid: int, name: str) -> bytes:
     try:
         return Path(f"/proc/{pid}/{name}").read_bytes()
