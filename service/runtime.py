@@ -31,8 +31,8 @@ def pin_threads(settings: Settings) -> None:
 
 
 def warm_grid_kernels() -> None:
-    """Compile (or load from numba's cache) the ray-traced-fill kernels of :func:`dme.grids.compact_grids` before
-    the first scene request needs them (0.1–1 s cached, a few seconds cold)."""
+    """Compile (or load from numba's cache) the kernels of :func:`dme.grids.compact_grids` (spreading, block sums,
+    ray-traced fill) before the first request needs them (0.1–1 s cached, a few seconds cold)."""
     import numpy as np
 
     from dme.grids import compact_grids
@@ -69,6 +69,7 @@ class Runtime:
         if self.model_loader is None and self.settings.model_loader:
             self.model_loader = resolve_loader(self.settings.model_loader)
         self.in_flight = 0  # inference requests being served (counted by the routes)
+        self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
         self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision)
         self.holder.on_swap = self._on_swap
         # one thread runs every embedding + search batch (torch/FAISS use their own pinned pools inside it)
@@ -96,9 +97,18 @@ class Runtime:
         except Exception as exc:  # start anyway: /healthz answers, /readyz says why it is not ready
             self.holder.last_error = str(exc)
             log.error("could not load artifact %s: %s", self.settings.artifact, exc)
-        # in the background on the loader thread: readiness does not wait for it, part requests do not queue on it
+        # in the background on the loader thread: readiness does not wait for it; until it is done, part requests
+        # prepare their inputs on the worker threads, never compiling (or waiting for) a kernel on the event loop
         self._warm = asyncio.get_running_loop().run_in_executor(self.loader_executor, warm_grid_kernels)
         self._warm.add_done_callback(_log_failure)
+        self._warm.add_done_callback(self._warmed)
+
+    def _warmed(self, fut: asyncio.Future[None]) -> None:
+        self.grids_warm = not fut.cancelled() and fut.exception() is None
+
+    def inline_part_points(self) -> int:
+        """The largest part whose inputs are computed on the event loop now (0 until the kernels are warm)."""
+        return self.settings.inline_part_points if self.grids_warm else 0
 
     async def stop(self) -> None:
         await self.batcher.stop()

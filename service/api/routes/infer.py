@@ -89,7 +89,7 @@ async def infer_part_route(request: Request) -> Response:
             req.k,
             req.frame,
             timer,
-            inline_max_points=s.inline_part_points,
+            inline_max_points=runtime.inline_part_points(),
         )
     finally:
         runtime.in_flight -= 1
