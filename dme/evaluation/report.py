@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dme.evaluation.paired import default_comparisons, markdown_section
 from dme.evaluation.run import ACCURACY_THRESHOLD, CURVE_THRESHOLDS, EvaluationResult
 
 # Table I of the paper (method.md §6): (per manual, per instruction, accuracy %) as (mean, std).
@@ -68,7 +69,7 @@ def markdown_table(result: EvaluationResult) -> str:
         f"Accuracy = share of test pairs with DTW-MT < {ACCURACY_THRESHOLD:g}. Wall time {result.wall_seconds:.1f} s "
         f"(all-pairs DTW-MT {result.dtw_seconds:.1f} s). Data hash `{result.content_hash[:16]}`.",
     ]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + markdown_section(default_comparisons(result.methods))
 
 
 def plot_accuracy_curve(result: EvaluationResult, path: str | Path) -> None:

@@ -1,0 +1,55 @@
+"""McNemar's exact test of two methods on the same test pairs, against a hand-written binomial sum.
+
+pytest tests/evaluation/test_paired.py
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import pytest
+
+from dme.evaluation.paired import default_comparisons, markdown_section, paired_test
+from dme.evaluation.run import FoldResult, MethodResult
+
+
+def _method(name: str, dtw: list[float], accuracy: float = 50.0) -> MethodResult:
+    fold = FoldResult(1, len(dtw), 0.0, accuracy, 0.0, [0.0], 0.0, 0.0)
+    preds = [{"fold": 1 + i % 2, "pair_id": i, "dtw_mt": d} for i, d in enumerate(dtw)]
+    return MethodResult(name, [fold], preds)
+
+
+def _reference_p(k: int, n: int) -> float:
+    """Two-sided exact binomial p at 1/2: twice the smaller tail, capped at 1."""
+    tail = sum(comb(n, i) for i in range(min(k, n - k) + 1)) / 2**n
+    return min(1.0, 2 * tail)
+
+
+@pytest.mark.parametrize(("only_a", "only_b", "both", "neither"), [(12, 25, 126, 83), (5, 5, 10, 0), (0, 7, 3, 1)])
+def test_counts_and_p_value_match_the_binomial_reference(only_a: int, only_b: int, both: int, neither: int) -> None:
+    a = [5.0] * only_a + [15.0] * only_b + [2.0] * both + [30.0] * neither
+    b = [15.0] * only_a + [5.0] * only_b + [9.9] * both + [10.0] * neither  # 10.0 is not a success (< 10)
+    t = paired_test(_method("a", a), _method("b", b))
+    assert (t.pairs, t.only_first, t.only_second) == (len(a), only_a, only_b)
+    assert (t.first_successes, t.second_successes) == (only_a + both, only_b + both)
+    assert t.p_value == pytest.approx(_reference_p(only_a, only_a + only_b), rel=1e-9)
+
+
+def test_identical_methods_and_partial_overlap() -> None:
+    m = _method("m", [1.0, 20.0, 3.0])
+    assert paired_test(m, m).p_value == 1.0 and paired_test(m, m).only_first == 0
+    short = MethodResult("s", m.folds, m.predictions[:2])
+    assert paired_test(m, short).pairs == 2  # only the pairs both methods predicted
+
+
+def test_default_comparisons_use_the_strongest_baseline_and_the_full_model() -> None:
+    methods = {
+        "lang-nn": _method("lang-nn", [5.0, 20.0, 20.0], accuracy=30.0),
+        "lang-grid-nn": _method("lang-grid-nn", [5.0, 5.0, 20.0], accuracy=60.0),
+        "chance": _method("chance", [20.0, 20.0, 20.0]),
+        "dme": _method("dme", [5.0, 5.0, 5.0]),
+        "dme-lmnn": _method("dme-lmnn", [20.0, 5.0, 5.0]),
+    }
+    rows = [(t.first, t.second) for t in default_comparisons(methods)]
+    assert rows == [("dme-lmnn", "lang-grid-nn"), ("dme", "lang-grid-nn"), ("dme", "dme-lmnn")]
+    assert "McNemar" in markdown_section(default_comparisons(methods))
