@@ -28,8 +28,9 @@ RUN set -e; \
 # dependencies (cached while pyproject.toml is unchanged), then the code
 COPY pyproject.toml README.md ./
 COPY clients/pyproject.toml clients/README.md ./clients/
-RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
-      > /tmp/requirements.txt \
+# open3d → open3d-cpu (same module and API, no CUDA kernels: libOpen3D 768 MB → a fraction of it)
+RUN python -c "import re, tomllib; deps = tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']; \
+print('\n'.join(re.sub(r'^open3d(?![-\w])', 'open3d-cpu', d) for d in deps))" > /tmp/requirements.txt \
  && pip install -q -r /tmp/requirements.txt && rm /tmp/requirements.txt
 COPY dme ./dme
 COPY index_builder ./index_builder

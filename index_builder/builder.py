@@ -55,13 +55,19 @@ class BuildConfig:
     segments: bool = True  # build the training-segment database when dme.segmentation provides one
 
 
+DISTRIBUTION_ALIASES = {"open3d": ("open3d-cpu",)}  # the Docker image installs the CPU-only build
+
+
 def package_versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for name in PACKAGES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = "not installed"
+        out[name] = "not installed"
+        for dist in (name, *DISTRIBUTION_ALIASES.get(name, ())):
+            try:
+                out[name] = importlib.metadata.version(dist)
+                break
+            except importlib.metadata.PackageNotFoundError:
+                continue
     return out
 
 
