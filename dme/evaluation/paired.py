@@ -31,12 +31,25 @@ class PairedTest:
     only_second: int
     p_value: float  # McNemar exact, two-sided
 
-    def markdown_row(self) -> str:
+    def markdown_row(self, p_adjusted: float | None = None) -> str:
         diff = 100.0 * (self.first_successes - self.second_successes) / max(1, self.pairs)
+        adj = "" if p_adjusted is None else f" {p_adjusted:.3f} |"
         return (
             f"| {self.first} vs {self.second} | {self.pairs} | {self.first_successes} / {self.second_successes} "
-            f"| {diff:+.1f} | {self.only_first} / {self.only_second} | {self.p_value:.3f} |"
+            f"| {diff:+.1f} | {self.only_first} / {self.only_second} | {self.p_value:.3f} |" + adj
         )
+
+
+def holm(p_values: list[float]) -> list[float]:
+    """Holm–Bonferroni adjusted p-values (same order): a table of several comparisons has more chances to show a
+    small p by luck; an adjusted p < 0.05 keeps the family-wise error at 5 %."""
+    order = sorted(range(len(p_values)), key=lambda i: p_values[i])
+    out = [0.0] * len(p_values)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p_values) - rank) * p_values[i]))
+        out[i] = running
+    return out
 
 
 def successes(m: MethodResult, threshold: float = ACCURACY_THRESHOLD) -> dict[tuple[int, object], bool]:
@@ -78,7 +91,9 @@ def markdown_section(tests: list[PairedTest]) -> str:
         f"Paired comparisons on the same test pairs (success = DTW-MT < {ACCURACY_THRESHOLD:g}; McNemar exact test, "
         "two-sided):",
         "",
-        "| comparison | pairs | successes | accuracy difference (points) | only first / only second | p |",
-        "|---|---|---|---|---|---|",
+        "| comparison | pairs | successes | accuracy difference (points) | only first / only second | p "
+        "| p, Holm-adjusted over the table |",
+        "|---|---|---|---|---|---|---|",
     ]
-    return "\n".join(lines + [t.markdown_row() for t in tests]) + "\n"
+    adjusted = holm([t.p_value for t in tests])
+    return "\n".join(lines + [t.markdown_row(a) for t, a in zip(tests, adjusted, strict=True)]) + "\n"

@@ -9,7 +9,7 @@ from math import comb
 
 import pytest
 
-from dme.evaluation.paired import default_comparisons, markdown_section, paired_test
+from dme.evaluation.paired import default_comparisons, holm, markdown_section, paired_test
 from dme.evaluation.run import FoldResult, MethodResult
 
 
@@ -53,3 +53,11 @@ def test_default_comparisons_use_the_strongest_baseline_and_the_full_model() -> 
     rows = [(t.first, t.second) for t in default_comparisons(methods)]
     assert rows == [("dme-lmnn", "lang-grid-nn"), ("dme", "lang-grid-nn"), ("dme", "dme-lmnn")]
     assert "McNemar" in markdown_section(default_comparisons(methods))
+
+
+def test_holm_adjustment_against_hand_computed_values() -> None:
+    # sorted 0.01, 0.02, 0.04, 0.5 → ×4, ×3, ×2, ×1 = 0.04, 0.06, 0.08, 0.5 (monotone already)
+    assert holm([0.04, 0.5, 0.01, 0.02]) == pytest.approx([0.08, 0.5, 0.04, 0.06])
+    # sorted 0.01, 0.03, 0.045 → 0.03, 0.06, 0.045 → the running max makes the last 0.06 (monotone)
+    assert holm([0.01, 0.045, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.9, 0.8]) == pytest.approx([1.0, 1.0])
