@@ -209,6 +209,7 @@ DELEGATED = {
     "serve": ("service.cli", "main", "start the REST inference service"),
     "evaluate-segmentation": ("dme.segmentation.evaluate", "main", "Table II on synthetic scenes"),
     "tsne": ("dme.evaluation.tsne", "main", "t-SNE plot of the embedding space h3 for one fold"),
+    "seeds": ("dme.evaluation.seeds", "main", "Table I over seed replicates of `dme evaluate` runs"),
 }
 
 

@@ -1,0 +1,56 @@
+"""Seed replicates of Table I: per-seed 5-fold means, mean ± std over seeds, per-seed paired differences.
+
+pytest tests/evaluation/test_seeds.py
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dme.evaluation.run import EvaluationResult, FoldResult, MethodResult
+from dme.evaluation.seeds import main, markdown, paired_seed_difference, seed_rows
+
+
+def _run(seed: int, accs: dict[str, list[float]], content_hash: str = "h") -> EvaluationResult:
+    def folds(v: list[float]) -> list[FoldResult]:
+        return [FoldResult(f + 1, 10, 10.0 + a / 100, a, 0.0, [0.0], 0.0, 0.0) for f, a in enumerate(v)]
+
+    methods = {name: MethodResult(name, folds(v)) for name, v in accs.items()}
+    ds = {"name": "toy", "objects": 1, "pairs": 1, "crowd_demos": 1}
+    return EvaluationResult(ds, content_hash, {"seed": seed}, methods)
+
+
+def test_rows_are_fold_means_per_seed_and_their_spread() -> None:
+    runs = [_run(0, {"dme": [50, 60], "dme-lmnn": [70, 70]}), _run(3, {"dme": [80, 90], "dme-lmnn": [60, 60]})]
+    rows = {r.method: r for r in seed_rows(runs)}
+    assert rows["dme"].seeds == [0, 3] and rows["dme"].accuracy == [55.0, 85.0]
+    m, s = rows["dme"].mean_std(rows["dme"].accuracy)
+    assert m == 70.0 and s == pytest.approx(np.std([55.0, 85.0], ddof=1))
+    seeds, d = paired_seed_difference(rows["dme"], rows["dme-lmnn"])
+    assert seeds == [0, 3] and d == [-15.0, 25.0]
+    text = markdown(list(rows.values()))
+    assert "| dme-lmnn | 2 | -15.0 +25.0 | +5.0 ± 28.3 | 1 / 1 |" in text
+
+
+def test_the_same_seed_twice_or_other_data_is_refused() -> None:
+    with pytest.raises(ValueError, match="seed 0 appears in two runs"):
+        seed_rows([_run(0, {"dme": [1.0]}), _run(0, {"dme": [2.0]})])
+    with pytest.raises(ValueError, match="different data"):
+        seed_rows([_run(0, {"dme": [1.0]}), _run(1, {"dme": [2.0]}, content_hash="other")])
+
+
+def test_cli_writes_table_json_and_plot(tmp_path: Path) -> None:
+    dirs = []
+    for seed, accs in ((0, {"dme": [50.0, 60.0]}), (1, {"dme": [70.0, 80.0]})):
+        d = tmp_path / f"seed{seed}"
+        d.mkdir()
+        (d / "report.json").write_text(json.dumps(_run(seed, accs).to_json()))
+        dirs.append(str(d))
+    assert main([*dirs, "--out", str(tmp_path / "out")]) == 0
+    assert "65.0 ± 14.1" in (tmp_path / "out" / "seeds.md").read_text()
+    assert json.loads((tmp_path / "out" / "seeds.json").read_text())[0]["accuracy"] == [55.0, 75.0]
+    assert (tmp_path / "out" / "seeds.png").stat().st_size > 1000
