@@ -99,6 +99,7 @@ def plot(rows: list[SeedRow], path: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rows = [r for r in rows if r.method not in ("chance", "oracle")]  # bounds, far off the scale of the rest
     fig, ax = plt.subplots(figsize=(7, 0.5 * len(rows) + 1.5))
     for i, r in enumerate(rows):
         ax.scatter(r.accuracy, [i] * len(r.accuracy), color="tab:blue", alpha=0.7, zorder=3)
