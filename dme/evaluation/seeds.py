@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -119,9 +120,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("runs", nargs="+", help="output directories of `dme evaluate` (one seed each)")
     ap.add_argument("--out", required=True, help="directory for seeds.md, seeds.json and seeds.png")
     ap.add_argument("--reference", default="dme", help="method the per-seed differences are taken against")
+    ap.add_argument(
+        "--skip",
+        action="append",
+        default=[],
+        metavar="RUN:METHOD",
+        help="leave METHOD of run directory RUN out (e.g. an older row that another run replaces)",
+    )
     args = ap.parse_args(argv)
-    results = [EvaluationResult.from_json(json.loads((Path(d) / "report.json").read_text())) for d in args.runs]
-    rows = seed_rows(results)
+    try:
+        results = [EvaluationResult.from_json(json.loads((Path(d) / "report.json").read_text())) for d in args.runs]
+        for spec in args.skip:
+            run, sep, method = spec.rpartition(":")
+            if not sep or run not in args.runs:
+                raise ValueError(f"--skip {spec!r}: expected RUN:METHOD with RUN one of the run directories")
+            results[args.runs.index(run)].methods.pop(method, None)
+        rows = seed_rows(results)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"dme seeds: {exc}", file=sys.stderr)
+        return 2
     text = markdown(rows, args.reference)
     print(text)
     out = Path(args.out)
