@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dme.cli import parse_key_values
 from dme.data import load_dataset
 from dme.evaluation.protocol import ProtocolConfig, dataset_dtw_matrix, make_splits
 from dme.model.method import make_method
@@ -27,16 +28,7 @@ from dme.model.method import make_method
 
 def parse_setting(spec: str) -> tuple[str, dict[str, object]]:
     method, *pairs = spec.split()
-    overrides: dict[str, object] = {}
-    for kv in pairs:
-        key, sep, value = kv.partition("=")
-        if not sep:
-            raise SystemExit(f"setting {spec!r}: {kv!r} is not key=value")
-        try:
-            overrides[key] = json.loads(value)  # numbers, true/false, quoted strings
-        except json.JSONDecodeError:
-            overrides[key] = value  # a bare word, e.g. train.pretrain=sda
-    return method, overrides
+    return method, parse_key_values(pairs, f"setting {spec!r}:")
 
 
 def main() -> None:

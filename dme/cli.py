@@ -93,6 +93,22 @@ class LogProgress:
             self._shown, self._last_t = self._latest, self._clock()
 
 
+def parse_key_values(items: Sequence[str], flag: str) -> dict[str, Any]:
+    """``KEY=VALUE`` command-line items → dict, each value parsed as JSON when it is (numbers, true/false, quoted
+    strings, lists) and kept as the bare string otherwise (``train.pretrain=sda``); an item without ``=`` exits
+    with a message naming ``flag``."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"{flag} {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
 def progress_for_logs(interval_s: float | None = None) -> bool:
     """When stderr is not a terminal, make progress bars log-friendly: tqdm refreshes at most every third of
     ``interval_s`` (``TQDM_MININTERVAL``, read when tqdm is first imported; an explicit setting wins) and

@@ -13,7 +13,7 @@ import json
 import sys
 from collections.abc import Sequence
 
-from dme.cli import progress_for_logs
+from dme.cli import parse_key_values, progress_for_logs
 from index_builder.artifact import ArtifactError
 from index_builder.faiss_index import IndexConfig
 
@@ -40,19 +40,6 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
-def _options(items: Sequence[str]) -> dict[str, object]:
-    out: dict[str, object] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--dataset-option {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     from index_builder.builder import BuildConfig, build_artifact  # imports tqdm: after progress_for_logs
 
@@ -60,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         checkpoint=args.checkpoint,
         dataset=args.dataset,
         data_path=args.data_path,
-        dataset_options=_options(args.dataset_option),
+        dataset_options=parse_key_values(args.dataset_option, "--dataset-option"),
         index=IndexConfig(
             kind=args.index, nlist=args.nlist, nprobe=args.nprobe, hnsw_m=args.hnsw_m, ef_search=args.ef_search
         ),

@@ -199,12 +199,9 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         over["train.seed"] = args.seed
     if getattr(args, "no_progress", False):
         over["train.progress"] = False
-    for item in getattr(args, "set", []) or []:
-        key, _, value = item.partition("=")
-        try:
-            over[key] = json.loads(value)
-        except json.JSONDecodeError:
-            over[key] = value
+    from dme.cli import parse_key_values
+
+    over.update(parse_key_values(getattr(args, "set", []) or [], "--set"))
     method = getattr(args, "method", None)
     if method:
         return config_for_method(method, base, **over)
