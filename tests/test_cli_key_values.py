@@ -1,6 +1,6 @@
 """``KEY=VALUE`` parsing shared by ``dme train --set``, ``dme build-index --dataset-option`` and the sweep.
 
-    pytest tests/test_cli_key_values.py
+pytest tests/test_cli_key_values.py
 """
 
 from __future__ import annotations
