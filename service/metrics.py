@@ -1,9 +1,8 @@
 """Prometheus metrics of one service instance (its own registry, so several apps can live in one process).
 
-One worker per process is the supported set-up (``dme serve``: one worker, threads pinned; scale with containers).
-With several uvicorn workers (``uvicorn --factory service.main:app_from_env --workers N``, as
-``benchmarks/load_service.py --workers N`` does) every worker keeps its own registry: ``/metrics`` then shows the
-counters of whichever worker answered the scrape, not the sum (no prometheus-client multiprocess mode here).
+With several worker processes (``dme serve --workers N`` / ``DME_WORKERS``, as ``benchmarks/load_service.py
+--workers N`` starts it) every worker keeps its own registry: ``/metrics`` then shows the counters of whichever
+worker answered the scrape, not the sum (no prometheus-client multiprocess mode here).
 """
 
 from __future__ import annotations

@@ -51,11 +51,6 @@ def resolve_loader(spec: str) -> ModelLoader:
     return getattr(importlib.import_module(module), name)
 
 
-def _log_failure(fut: asyncio.Future[None]) -> None:
-    if not fut.cancelled() and fut.exception() is not None:
-        log.warning("grid kernel warm-up failed: %s", fut.exception())
-
-
 @dataclass(eq=False)
 class Runtime:
     settings: Settings
@@ -70,7 +65,6 @@ class Runtime:
             self.model_loader = resolve_loader(self.settings.model_loader)
         self.in_flight = 0  # inference requests being served (counted by the routes)
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
-        self.warm_done = False  # the warm-up finished, successfully or not (readiness waits for it)
         self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision)
         self.holder.on_swap = self._on_swap
         # one thread runs every embedding + search batch (torch/FAISS use their own pinned pools inside it)
@@ -95,23 +89,20 @@ class Runtime:
         await self.batcher.start()
         # the grid kernels compile (or load from numba's cache) on a worker thread while the artifact loads; the
         # server listens only after both, so no request ever waits for a compile (seconds in a fresh container)
-        self._warm = asyncio.get_running_loop().run_in_executor(self.cpu_executor, warm_grid_kernels)
-        self._warm.add_done_callback(_log_failure)
-        self._warm.add_done_callback(self._warmed)
+        warm = asyncio.get_running_loop().run_in_executor(self.cpu_executor, warm_grid_kernels)
         try:
             await self.holder.reload(self.settings.artifact, self.loader_executor)
         except Exception as exc:  # start anyway: /healthz answers, /readyz says why it is not ready
             self.holder.last_error = str(exc)
             log.error("could not load artifact %s: %s", self.settings.artifact, exc)
-        with contextlib.suppress(Exception):  # a failure is logged by _log_failure; kernels then compile on use
-            await self._warm
-
-    def _warmed(self, fut: asyncio.Future[None]) -> None:
-        self.warm_done = True
-        self.grids_warm = not fut.cancelled() and fut.exception() is None
+        try:
+            await warm
+            self.grids_warm = True
+        except Exception as exc:  # the kernels then compile on first use, on the worker threads (never the loop)
+            log.warning("grid kernel warm-up failed: %s", exc)
 
     def inline_part_points(self) -> int:
-        """The largest part whose inputs are computed on the event loop now (0 until the kernels are warm)."""
+        """The largest part whose inputs are computed on the event loop (0 when the kernels' warm-up failed)."""
         return self.settings.inline_part_points if self.grids_warm else 0
 
     async def stop(self) -> None:

@@ -1,5 +1,6 @@
-"""Runtime start-up: the grid kernels are warm before the server listens; small parts go to the event loop only
-once they are; /readyz says so while they are not.
+"""Runtime start-up: the grid kernels are warm before start() returns (so before the server listens); small
+parts go to the event loop only when they are; a failed warm-up still starts the service, with every part on the
+worker threads.
 
 pytest tests/service/test_runtime.py
 """
@@ -9,39 +10,40 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+import pytest
+
 from index_builder.testing import load_linear_model
+from service import runtime as runtime_module
 from service.config import Settings
 from service.runtime import Runtime
 
 
-def test_inline_part_inputs_wait_for_the_kernel_warm_up(artifacts: dict[str, Path]) -> None:
-    async def scenario() -> tuple[int, int, bool, bool]:
-        rt = Runtime(Settings(artifact=str(artifacts["a"]), inline_part_points=1234), load_linear_model)
+def _start(artifact: Path) -> tuple[int, int, bool]:
+    async def scenario() -> tuple[int, int, bool]:
+        rt = Runtime(Settings(artifact=str(artifact), inline_part_points=1234), load_linear_model)
         before = rt.inline_part_points()
-        await rt.start()  # returns once the artifact is loaded and the kernels are warm
+        await rt.start()  # returns once the artifact is loaded and the warm-up has finished
         try:
-            await asyncio.sleep(0)  # let the done callbacks run
-            return before, rt.inline_part_points(), rt.holder.current is not None, rt.warm_done
+            return before, rt.inline_part_points(), rt.holder.current is not None
         finally:
             await rt.stop()
 
-    before, after, loaded, done = asyncio.run(scenario())
-    assert loaded and done
+    return asyncio.run(scenario())
+
+
+def test_start_returns_with_the_kernels_warm(artifacts: dict[str, Path]) -> None:
+    before, after, loaded = _start(artifacts["a"])
+    assert loaded
     assert before == 0  # not warm yet: every part on the worker threads
     assert after == 1234
 
 
-def test_readyz_waits_for_the_warm_up(artifacts: dict[str, Path]) -> None:
-    """Loaded but not warmed → 503 with the reason; warmed → 200 (the artifact version in both)."""
-    from fastapi.testclient import TestClient
+def test_a_failed_warm_up_still_starts_with_parts_on_the_threads(
+    artifacts: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken() -> None:
+        raise RuntimeError("no compiler")
 
-    from service.main import create_app
-
-    app = create_app(Settings(artifact=str(artifacts["a"])), load_linear_model)
-    with TestClient(app) as c:
-        rt = app.state.runtime
-        rt.warm_done = False  # as between the artifact load and the end of the kernels' warm-up
-        r = c.get("/readyz")
-        assert r.status_code == 503 and "warming up" in r.json()["detail"] and r.json()["artifact_version"]
-        rt.warm_done = True
-        assert c.get("/readyz").status_code == 200
+    monkeypatch.setattr(runtime_module, "warm_grid_kernels", broken)
+    _, after, loaded = _start(artifacts["a"])
+    assert loaded and after == 0

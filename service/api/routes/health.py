@@ -22,7 +22,4 @@ async def readyz(runtime: RuntimeDep) -> JSONResponse:
     if art is None:
         detail = runtime.holder.last_error or "loading"
         return JSONResponse({"ready": False, "artifact_version": None, "detail": detail}, status_code=503)
-    if not runtime.warm_done:  # the grid kernels' first compile (seconds in a fresh container) is not a request's
-        detail = "warming up: compiling the occupancy-grid kernels"
-        return JSONResponse({"ready": False, "artifact_version": art.version, "detail": detail}, status_code=503)
     return JSONResponse({"ready": True, "artifact_version": art.version, "detail": None})
