@@ -25,7 +25,6 @@ from typing import Any, TextIO
 
 from dme.data.dataset import DATASET_NAMES, Dataset, load_dataset
 
-ALL_BASELINES = ("chance", "oracle", "lang-nn", "grid-nn", "lang-grid-nn")
 PROGRESS_INTERVAL_S = 30.0
 _ESCAPES = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 
@@ -158,9 +157,11 @@ def method_factory(name: str, seed: int = 0) -> Callable[[], Any]:
 
 
 def expand_methods(names: Sequence[str]) -> list[str]:
+    from dme.evaluation.baselines import BASELINES
+
     out: list[str] = []
     for n in names:
-        for m in ALL_BASELINES if n == "all-baselines" else (n,):
+        for m in BASELINES if n == "all-baselines" else (n,):
             if m not in out:
                 out.append(m)
     return out
@@ -239,8 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--method",
         action="append",
         help="method name (repeatable): chance, oracle, lang-nn, grid-nn, lang-grid-nn, all-baselines, "
-        "dme, dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015 (default: all-baselines; without "
-        "labelled scenes, e.g. the real pack, dme has no multiple segmentations either)",
+        "dme, dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015; any but chance/oracle with the suffix "
+        "+mbr for consensus decoding, e.g. dme+mbr (default: all-baselines, which includes the NN +mbr rows; "
+        "without labelled scenes, e.g. the real pack, dme has no multiple segmentations either)",
     )
     ev.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
     ev.add_argument("--seed", type=int, default=0, help="seed of the validation split and of the methods")

@@ -7,6 +7,9 @@
   similarity of bags of words, of coarse 10³ grids, or of both summed; the pick is the medoid of that pair's
   pool demos. When several training pairs tie for the highest similarity (common for identical instructions),
   the pick is the medoid of all their demos together, so the result does not depend on data order.
+* ``lang-nn+mbr`` / ``grid-nn+mbr`` / ``lang-grid-nn+mbr`` — the same similarities given to every pool demo of each
+  training pair, decoded by consensus (:mod:`dme.evaluation.decoding`): a similarity-weighted medoid over the
+  nearest pairs' demos instead of the medoid of the single nearest pair. The NN baseline for ``dme+mbr``.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dme.evaluation.decoding import DECODINGS, DEFAULT_MBR_TEMPERATURE, mbr_pick
 from dme.evaluation.protocol import FoldSplit, pair_target
 from dme.features import bag_of_words, coarse_grids, training_vocabulary
 
@@ -74,6 +78,8 @@ class NearestNeighbourMethod:
 
     modality: str = "lang-grid"  # "lang", "grid" or "lang-grid"
     name: str = ""
+    decode: str = "argmax"  # "argmax": medoid of the most similar pair(s); "mbr": consensus over all pool demos
+    mbr_temperature: float = DEFAULT_MBR_TEMPERATURE
     _train_pairs: list[int] = field(default_factory=list, repr=False)
     _lang: np.ndarray | None = field(default=None, repr=False)
     _grid: np.ndarray | None = field(default=None, repr=False)
@@ -82,7 +88,9 @@ class NearestNeighbourMethod:
     def __post_init__(self) -> None:
         if self.modality not in ("lang", "grid", "lang-grid"):
             raise ValueError(f"unknown modality {self.modality!r}; choose lang, grid or lang-grid")
-        self.name = self.name or f"{self.modality}-nn"
+        if self.decode not in DECODINGS:
+            raise ValueError(f"unknown decoding {self.decode!r}; choose one of {', '.join(DECODINGS)}")
+        self.name = self.name or f"{self.modality}-nn" + ("+mbr" if self.decode == "mbr" else "")
 
     def _features(self, split: FoldSplit, pair_ids: Sequence[int]) -> tuple[np.ndarray | None, np.ndarray | None]:
         ds = split.dataset
@@ -106,7 +114,19 @@ class NearestNeighbourMethod:
             sim += grid @ self._grid.T  # type: ignore[union-attr]
         return sim
 
+    def scores(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        """(len(pair_ids), len(split.pool)): each pool demo scored with its training pair's similarity."""
+        column = {p: i for i, p in enumerate(self._train_pairs)}
+        demo_pair = [column[split.dataset.demos[int(r)].pair_id] for r in split.pool]
+        return self.similarity(split, pair_ids)[:, demo_pair]
+
     def predict(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        if self.decode == "mbr":
+            pool_rows = np.asarray(split.pool, np.int64)
+            if len(pair_ids) == 0:
+                return np.zeros(0, np.int64)
+            pool_dtw = split.dtw[np.ix_(pool_rows, pool_rows)]
+            return pool_rows[mbr_pick(self.scores(split, pair_ids), pool_dtw, self.mbr_temperature)]
         sim = self.similarity(split, pair_ids)
         pool = set(split.pool.tolist())
         picks = []
@@ -117,7 +137,8 @@ class NearestNeighbourMethod:
         return np.asarray(picks, np.int64)
 
 
-BASELINES = ("chance", "oracle", "lang-nn", "grid-nn", "lang-grid-nn")
+NN_NAMES = ("lang-nn", "grid-nn", "lang-grid-nn")
+BASELINES = ("chance", "oracle", *NN_NAMES, *(f"{n}+mbr" for n in NN_NAMES))
 
 
 def make_baseline(name: str, seed: int = 0) -> ChanceMethod | OracleMethod | NearestNeighbourMethod:
@@ -125,6 +146,7 @@ def make_baseline(name: str, seed: int = 0) -> ChanceMethod | OracleMethod | Nea
         return ChanceMethod(seed=seed)
     if name == "oracle":
         return OracleMethod()
-    if name in ("lang-nn", "grid-nn", "lang-grid-nn"):
-        return NearestNeighbourMethod(modality=name.removesuffix("-nn"))
+    base, plus, _ = name.partition("+")
+    if name in BASELINES and base in NN_NAMES:
+        return NearestNeighbourMethod(modality=base.removesuffix("-nn"), decode="mbr" if plus else "argmax")
     raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINES)}")

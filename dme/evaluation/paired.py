@@ -10,6 +10,7 @@ the two gets right decide, and McNemar's exact test (a two-sided binomial test o
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from scipy.stats import binomtest
@@ -69,17 +70,25 @@ def paired_test(a: MethodResult, b: MethodResult, threshold: float = ACCURACY_TH
     )
 
 
+def _present(methods: dict[str, MethodResult], names: Sequence[str], suffix: str) -> list[str]:
+    return [n + suffix for n in names if n + suffix in methods and methods[n + suffix].predictions]
+
+
 def default_comparisons(methods: dict[str, MethodResult]) -> list[PairedTest]:
     """Every trained method against the strongest nearest-neighbour baseline present (by mean accuracy), and the
-    full model against each of its variants — the comparisons Table I's claims rest on."""
+    full model against each of its variants — the comparisons Table I's claims rest on; the same again among the
+    ``+mbr`` (consensus-decoded) rows, and ``dme+mbr`` against ``dme``."""
     out: list[PairedTest] = []
-    baselines = [n for n in NN_BASELINES if n in methods and methods[n].predictions]
-    trained = [n for n in TRAINED if n in methods and methods[n].predictions]
-    if baselines:
-        best = max(baselines, key=lambda n: methods[n].aggregate("accuracy")[0])
-        out += [paired_test(methods[n], methods[best]) for n in trained]
-    if "dme" in trained:
-        out += [paired_test(methods["dme"], methods[n]) for n in trained if n != "dme"]
+    for suffix in ("", "+mbr"):  # argmax rows against argmax baselines; consensus-decoded rows against theirs
+        baselines, trained = _present(methods, NN_BASELINES, suffix), _present(methods, TRAINED, suffix)
+        if baselines:
+            best = max(baselines, key=lambda n: methods[n].aggregate("accuracy")[0])
+            out += [paired_test(methods[n], methods[best]) for n in trained]
+        full = "dme" + suffix
+        if full in trained:
+            out += [paired_test(methods[full], methods[n]) for n in trained if n != full]
+    if "dme+mbr" in methods and "dme" in methods and methods["dme"].predictions and methods["dme+mbr"].predictions:
+        out.append(paired_test(methods["dme+mbr"], methods["dme"]))
     return out
 
 

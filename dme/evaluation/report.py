@@ -38,6 +38,12 @@ ROW_ORDER = (
 )
 
 
+def row_key(name: str) -> tuple[int, str]:
+    """Table order: ROW_ORDER, each ``X+mbr`` right after its ``X``, unknown names last."""
+    base = name.partition("+")[0]
+    return (ROW_ORDER.index(base) if base in ROW_ORDER else len(ROW_ORDER), name)
+
+
 def _pm(mean: float, std: float) -> str:
     return f"{mean:.1f} ± {std:.1f}"
 
@@ -47,7 +53,7 @@ def _paper_cell(v: tuple[float, float] | None) -> str:
 
 
 def markdown_table(result: EvaluationResult) -> str:
-    names = sorted(result.methods, key=lambda n: (ROW_ORDER.index(n) if n in ROW_ORDER else len(ROW_ORDER), n))
+    names = sorted(result.methods, key=row_key)
     ds = result.dataset
     target = "expert demo" if ds.get("expert_demos") else "medoid crowd demo"
     lines = [
@@ -79,9 +85,9 @@ def plot_accuracy_curve(result: EvaluationResult, path: str | Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    names = sorted(result.methods, key=lambda n: ROW_ORDER.index(n) if n in ROW_ORDER else 99)
+    names = sorted(result.methods, key=row_key)
     for n in names:
-        style = "--" if n in ("chance", "oracle") else "-"
+        style = "--" if n in ("chance", "oracle") else ":" if n.endswith("+mbr") else "-"
         ax.plot(CURVE_THRESHOLDS, result.methods[n].curve(), style, label=n)
     ax.axvline(ACCURACY_THRESHOLD, color="grey", lw=0.8, ls=":")
     ax.set_xlabel("DTW-MT threshold")

@@ -16,6 +16,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from dme.evaluation.decoding import DECODINGS
+
 T = TypeVar("T")
 
 ACTIVATIONS = ("relu", "leaky_relu", "tanh", "sigmoid")  # leaky_relu: slope 0.01
@@ -84,9 +86,16 @@ class TrainConfig:
     embed_pretrain_epochs: int = 2  # h2,pl and h2,τ stages
     threads: int = 1  # torch threads (1: deterministic and cheap for this tiny network)
     progress: bool = True
+    # how scores over the library become one trajectory, in validation (early stopping) and at prediction:
+    # "argmax" (the paper) or "mbr" (consensus: least expected DTW-MT, dme.evaluation.decoding)
+    decode: str = "argmax"
+    mbr_temperature: float = 0.25
 
     def __post_init__(self) -> None:
         _choice("train.margin", self.margin, MARGIN_MODES)
+        _choice("train.decode", self.decode, DECODINGS)
+        if not self.mbr_temperature > 0:
+            raise ValueError(f"train.mbr_temperature: {self.mbr_temperature} must be > 0")
         _choice("train.pretrain", self.pretrain, PRETRAIN_MODES)
         _choice("train.pc_features", self.pc_features, PC_FEATURES)
         if not isinstance(self.multiple_segmentations, bool) and self.multiple_segmentations != "auto":
@@ -208,8 +217,13 @@ METHOD_VARIANTS: dict[str, dict[str, Any]] = {
 
 def config_for_method(method: str, base: RunConfig | None = None, **overrides: Any) -> RunConfig:
     """The RunConfig of a named variant (``dme``, ``dme-no-pretrain``, ``dme-sda``, ``dme-lmnn``, ``dme-no-multiseg``,
-    ``sung2015``)."""
+    ``sung2015``), each also with the suffix ``+mbr`` (``train.decode="mbr"``)."""
     base = base or RunConfig()
+    name, plus, decoding = method.partition("+")
+    if plus:  # "dme+mbr": the same variant, decoded by consensus (dme.evaluation.decoding) in validation and test
+        if decoding != "mbr" or not name:
+            raise ValueError(f"unknown method {method!r}: the only suffix is '+mbr' (e.g. dme+mbr)")
+        return config_for_method(name, base, **{"train.decode": "mbr", **overrides})  # method: the variant's name
     if method == "sung2015":
         # a ranking hinge with margin 1, on the expert segmentations only (multiple segmentations are DME's)
         # leaky joint layers: with ReLU the hinge against the top-scoring τ switches every joint unit off early on

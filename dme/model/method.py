@@ -2,10 +2,12 @@
 
     from dme.model.method import make_method
     m = make_method("dme")                   # or dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015
+    m = make_method("dme+mbr")               # any of them with consensus decoding (train.decode="mbr")
     m = make_method("dme", **{"train.t_s": 5.0, "train.max_epochs": 10})
     m.fit(split); rows = m.predict(split, split.test_pairs)  # pool demo rows, argmax similarity
 
-``predict`` embeds the split's pool trajectories and picks, per pair, the pool demo with the highest similarity.
+``predict`` embeds the split's pool trajectories and picks, per pair, the pool demo with the highest similarity
+(``train.decode="argmax"``, the paper) or the consensus pick of the ranking (``"mbr"``, dme.evaluation.decoding).
 """
 
 from __future__ import annotations
@@ -18,13 +20,14 @@ import numpy as np
 import torch
 
 from dme.data.dataset import Dataset
+from dme.evaluation.decoding import decode
 from dme.evaluation.protocol import FoldSplit, ProtocolConfig, dataset_dtw_matrix, pair_target
 from dme.model.config import METHOD_VARIANTS, RunConfig, config_for_method
 from dme.model.data import pair_inputs_for
 from dme.model.inputs import demo_encodings
 from dme.model.train import TrainedModel, fit_dme
 
-METHOD_NAMES = (*METHOD_VARIANTS, "sung2015")
+METHOD_NAMES = (*METHOD_VARIANTS, "sung2015")  # each also with the suffix "+mbr"
 
 
 def fit_split(split: FoldSplit, config: RunConfig) -> TrainedModel:
@@ -65,7 +68,9 @@ class DMEMethod:
         if len(pair_ids) == 0:
             return np.zeros(0, np.int64)
         s = self.scores(split, pair_ids)
-        return np.asarray(split.pool, np.int64)[np.argmax(s, axis=1)]
+        pool = np.asarray(split.pool, np.int64)
+        cfg = self.config.train
+        return pool[decode(s, split.dtw[np.ix_(pool, pool)], cfg.decode, cfg.mbr_temperature)]
 
 
 def make_method(name: str, **overrides: Any) -> DMEMethod:
@@ -85,7 +90,7 @@ def make_method(name: str, **overrides: Any) -> DMEMethod:
             dotted[f"model.{k}"] = v
         else:
             raise KeyError(f"unknown override {k!r} for method {name!r}")
-    return DMEMethod(config_for_method(name, base, **dotted))
+    return DMEMethod(config_for_method(name, base, **dotted), name=name)
 
 
 def split_for_training(ds: Dataset, fold: int | str, seed: int = 0, val_fraction: float = 0.1) -> FoldSplit:

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE, decode
 from dme.evaluation.protocol import FoldSplit
 from dme.language import Vocabulary
 from dme.model.config import RunConfig, TrainConfig
@@ -67,13 +68,18 @@ def _better(a: dict[str, float], b: dict[str, float] | None) -> bool:
     return (a["val_accuracy"], -a["val_dtw"]) > (b["val_accuracy"], -b["val_dtw"])
 
 
-def validation_of(net: torch.nn.Module, data: FoldData) -> dict[str, float]:
-    """Accuracy (%) and mean DTW-MT of the validation picks of any network scoring (pairs × pool)."""
+def validation_of(
+    net: torch.nn.Module, data: FoldData, decoding: str = "argmax", temperature: float = DEFAULT_MBR_TEMPERATURE
+) -> dict[str, float]:
+    """Accuracy (%) and mean DTW-MT of the validation picks (``decoding``, see dme.evaluation.decoding) of any
+    network scoring (pairs × pool)."""
     if not data.val_pairs:
         return {"val_accuracy": float("nan"), "val_dtw": float("nan")}
     net.eval()
     with torch.no_grad():
-        pick = torch.argmax(net(data.val_pc, data.val_bow, data.val_traj), dim=1)
+        scores = net(data.val_pc, data.val_bow, data.val_traj).numpy()
+    n = scores.shape[1]
+    pick = torch.from_numpy(decode(scores, data.delta[:n, :n].numpy(), decoding, temperature))
     d = data.val_delta[torch.arange(len(pick)), pick]
     return {"val_accuracy": 100.0 * float((d < ACCURACY_THRESHOLD).float().mean()), "val_dtw": float(d.mean())}
 
@@ -124,7 +130,7 @@ def run_fine_tuning(
             if step % every:
                 continue
             row = {"epoch": step / steps_per_epoch, "step": float(step), "loss": total / max(count, 1)}
-            row.update(validation_of(net, data))
+            row.update(validation_of(net, data, cfg.decode, cfg.mbr_temperature))
             total, count = 0.0, 0
             history.append(row)
             bar.set_postfix(

@@ -61,3 +61,21 @@ def test_holm_adjustment_against_hand_computed_values() -> None:
     # sorted 0.01, 0.03, 0.045 → 0.03, 0.06, 0.045 → the running max makes the last 0.06 (monotone)
     assert holm([0.01, 0.045, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
     assert holm([0.9, 0.8]) == pytest.approx([1.0, 1.0])
+
+
+def test_mbr_rows_are_compared_among_themselves_and_with_the_paper_decoding() -> None:
+    methods = {
+        "lang-grid-nn": _method("lang-grid-nn", [5.0, 5.0, 20.0], accuracy=60.0),
+        "lang-grid-nn+mbr": _method("lang-grid-nn+mbr", [5.0, 5.0, 5.0], accuracy=90.0),
+        "dme": _method("dme", [5.0, 5.0, 5.0]),
+        "dme+mbr": _method("dme+mbr", [5.0, 20.0, 5.0]),
+        "dme-lmnn+mbr": _method("dme-lmnn+mbr", [20.0, 5.0, 5.0]),
+    }
+    rows = [(t.first, t.second) for t in default_comparisons(methods)]
+    assert rows == [
+        ("dme", "lang-grid-nn"),
+        ("dme-lmnn+mbr", "lang-grid-nn+mbr"),
+        ("dme+mbr", "lang-grid-nn+mbr"),
+        ("dme+mbr", "dme-lmnn+mbr"),
+        ("dme+mbr", "dme"),
+    ]

@@ -36,3 +36,20 @@ def test_variants_are_one_flag_each() -> None:
     assert config_for_method("sung2015").method == "sung2015"
     with pytest.raises(ValueError):
         config_for_method("dme-xl")
+
+
+def test_mbr_suffix_is_the_variant_with_consensus_decoding() -> None:
+    from dme.model.method import make_method
+
+    for name in ("dme", "dme-lmnn", "sung2015"):
+        plain, mbr = config_for_method(name), config_for_method(f"{name}+mbr")
+        assert plain.train.decode == "argmax" and mbr.train.decode == "mbr"
+        assert mbr.method == name  # dispatch (sung2015 vs DME, checkpoints) follows the variant
+        assert mbr.override(**{"train.decode": "argmax"}) == plain
+    m = make_method("sung2015+mbr", progress=False)
+    assert m.name == "sung2015+mbr" and m.config.model.activation == "leaky_relu"
+    for bad in ("dme+beam", "+mbr", "dme+"):
+        with pytest.raises(ValueError, match="suffix"):
+            config_for_method(bad)
+    with pytest.raises(ValueError, match="train.decode"):
+        RunConfig().override(**{"train.decode": "beam"})
