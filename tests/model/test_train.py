@@ -90,3 +90,16 @@ def test_dme_with_scaled_or_balanced_margins_still_learns(tiny_split: FoldSplit,
     m = make_method("dme", **{**FAST, **over})
     m.fit(tiny_split)
     assert _motion_accuracy(tiny_split, m, tiny_split.test_pairs) >= 0.8
+
+
+def test_mbr_decoding_is_the_consensus_of_the_same_scores(tiny_split: FoldSplit) -> None:
+    from dme.evaluation.decoding import mbr_pick
+
+    m = make_method("dme+mbr", **{**FAST, "max_epochs": 15})
+    m.fit(tiny_split)
+    assert m.name == "dme+mbr" and m.trained is not None and m.trained.config.train.decode == "mbr"
+    pairs = tiny_split.test_pairs
+    pool = np.asarray(tiny_split.pool, np.int64)
+    expected = pool[mbr_pick(m.scores(tiny_split, pairs), tiny_split.dtw[np.ix_(pool, pool)], 0.25)]
+    np.testing.assert_array_equal(m.predict(tiny_split, pairs), expected)
+    assert _motion_accuracy(tiny_split, m, pairs) >= 0.8
