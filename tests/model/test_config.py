@@ -51,5 +51,5 @@ def test_mbr_suffix_is_the_variant_with_consensus_decoding() -> None:
     for bad in ("dme+beam", "+mbr", "dme+"):
         with pytest.raises(ValueError, match="suffix"):
             config_for_method(bad)
-    with pytest.raises(ValueError, match="train.decode"):
+    with pytest.raises(ValueError, match=r"train\.decode"):
         RunConfig().override(**{"train.decode": "beam"})
