@@ -70,6 +70,8 @@ class DMEMethod:
         s = self.scores(split, pair_ids)
         pool = np.asarray(split.pool, np.int64)
         cfg = self.config.train
+        if cfg.decode == "argmax":
+            return pool[np.argmax(s, axis=1)]
         return pool[decode(s, split.dtw[np.ix_(pool, pool)], cfg.decode, cfg.mbr_temperature)]
 
 
