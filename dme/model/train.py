@@ -180,7 +180,9 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", default=None, help="synthetic | robobarista-derived | robobarista")
     parser.add_argument("--data-path", default=None)
     parser.add_argument("--fold", default=None, help="a fold number, or 'all' for the deployable model")
-    parser.add_argument("--method", default=None, help="dme | dme-no-pretrain | dme-sda | dme-lmnn | sung2015")
+    parser.add_argument(
+        "--method", default=None, help="dme | dme-no-pretrain | dme-sda | dme-lmnn | dme-no-multiseg | sung2015 (+mbr)"
+    )
     parser.add_argument("--config", default=None, help="a config.json (e.g. a checkpoint's) to start from")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="e.g. train.t_s=5")
     parser.add_argument("--seed", type=int, default=None)
