@@ -20,7 +20,7 @@ from dme.evaluation.decoding import DECODINGS
 
 T = TypeVar("T")
 
-ACTIVATIONS = ("relu", "leaky_relu", "tanh", "sigmoid")  # leaky_relu: slope 0.01
+ACTIVATIONS = ("relu", "leaky_relu", "tanh", "sigmoid")  # leaky_relu: slope model.leaky_slope
 PRETRAIN_MODES = ("embedding", "sda", "none")  # full model | SDA instead of embedding pre-training | none
 MARGIN_MODES = ("loss", "constant")  # Δ-augmented (the paper) | LMNN-like margin 1, no loss augmentation
 PC_FEATURES = ("auto", "coarse", "compact")  # auto: compact (2000-d) when every pair has points, else coarse
@@ -40,11 +40,14 @@ class ModelConfig:
     h2_traj: int = 100
     embed_dim: int = 25  # M
     activation: str = "relu"
+    leaky_slope: float = 0.01  # negative slope of activation="leaky_relu"
     embed_activation: bool = False  # a non-linearity on the 25-d embeddings themselves (CJ: ReLU)
     dropout: float = 0.0  # on the hidden layers during fine-tuning
 
     def __post_init__(self) -> None:
         _choice("model.activation", self.activation, ACTIVATIONS)
+        if not 0.0 < self.leaky_slope < 1.0:
+            raise ValueError(f"model.leaky_slope: {self.leaky_slope} is not in (0, 1)")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"model.dropout: {self.dropout} is not in [0, 1)")
 
@@ -232,6 +235,9 @@ def config_for_method(method: str, base: RunConfig | None = None, **overrides: A
             "train.margin": "constant",
             "train.multiple_segmentations": False,
             "model.activation": "leaky_relu",
+            # slope 0.2: at 0.01 the loss sat on the margin plateau (1.000) for 1,000+ steps in 2–3 of 5 synthetic
+            # folds; at 0.2 it leaves it within the first evaluations in the two folds that stalled (docs/model.md)
+            "model.leaky_slope": 0.2,
             "train.pair_balanced": False,  # the baseline as before, apart from the collapse fix
         }
     elif method in METHOD_VARIANTS:

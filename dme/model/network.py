@@ -19,14 +19,11 @@ from dme.model.config import ModelConfig
 _ACT: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid}
 
 
-class LeakyReLU(nn.LeakyReLU):
-    """LeakyReLU with slope 0.01 (``model.activation="leaky_relu"``): no unit can die for good."""
-
-    def __init__(self) -> None:
-        super().__init__(0.01)
-
-
-_ACT["leaky_relu"] = LeakyReLU
+def make_activation(c: ModelConfig) -> nn.Module:
+    """The hidden-layer non-linearity of ``c`` (``leaky_relu``: slope ``c.leaky_slope``, so no unit dies for good)."""
+    if c.activation == "leaky_relu":
+        return nn.LeakyReLU(c.leaky_slope)
+    return _ACT[c.activation]()
 
 
 class DMENetwork(nn.Module):
@@ -42,7 +39,7 @@ class DMENetwork(nn.Module):
         self.traj1 = nn.Linear(c.traj_dim, c.h1_traj)
         self.traj2 = nn.Linear(c.h1_traj, c.h2_traj)
         self.traj3 = nn.Linear(c.h2_traj, c.embed_dim)
-        self.act = _ACT[c.activation]()
+        self.act = make_activation(c)
         self.drop = nn.Dropout(c.dropout)
 
     # ---- pieces (used by the pre-training stages) -------------------------------------------------------

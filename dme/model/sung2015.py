@@ -23,7 +23,7 @@ from torch import nn
 from dme.evaluation.protocol import FoldSplit
 from dme.model.config import ModelConfig, RunConfig
 from dme.model.data import build_fold_data
-from dme.model.network import _ACT
+from dme.model.network import make_activation
 from dme.model.pretrain import train_autoencoder
 from dme.model.train import TrainedModel, run_fine_tuning, seed_everything
 
@@ -44,7 +44,7 @@ class Sung2015Network(nn.Module):
         self.joint_t = nn.Linear(c.h1_traj, JOINT_1, bias=False)
         self.joint2 = nn.Linear(JOINT_1, JOINT_2)
         self.out = nn.Linear(JOINT_2, 1)
-        self.act = _ACT[c.activation]()
+        self.act = make_activation(c)
         self.drop = nn.Dropout(c.dropout)
 
     def query_part(self, pc: torch.Tensor, bow: torch.Tensor) -> torch.Tensor:

@@ -24,7 +24,22 @@ from dme.model.sung2015 import Sung2015Network
 
 def test_sung2015_default_is_leaky() -> None:
     assert config_for_method("sung2015").model.activation == "leaky_relu"
+    assert config_for_method("sung2015").model.leaky_slope == 0.2
     assert config_for_method("dme").model.activation == "relu"
+
+
+def test_leaky_slope_reaches_the_layers() -> None:
+    from dme.model.config import ModelConfig
+    from dme.model.network import make_activation
+
+    x = torch.tensor([-1.0, 2.0])
+    for slope in (0.01, 0.2):
+        act = make_activation(ModelConfig(activation="leaky_relu", leaky_slope=slope))
+        assert torch.allclose(act(x), torch.tensor([-slope, 2.0]))
+    net = Sung2015Network(ModelConfig(pc_dim=8, lang_dim=5, activation="leaky_relu", leaky_slope=0.2))
+    assert isinstance(net.act, torch.nn.LeakyReLU) and net.act.negative_slope == 0.2
+    with pytest.raises(ValueError, match="leaky_slope"):
+        ModelConfig(leaky_slope=0.0)
 
 
 def _train_from_dead_joint_layer(split: FoldSplit, activation: str, steps: int = 150) -> tuple[float, float]:
