@@ -87,7 +87,7 @@ def default_comparisons(methods: dict[str, MethodResult]) -> list[PairedTest]:
         full = "dme" + suffix
         if full in trained:
             out += [paired_test(methods[full], methods[n]) for n in trained if n != full]
-    if "dme+mbr" in methods and "dme" in methods and methods["dme"].predictions and methods["dme+mbr"].predictions:
+    if _present(methods, ("dme",), "") and _present(methods, ("dme",), "+mbr"):
         out.append(paired_test(methods["dme+mbr"], methods["dme"]))
     return out
 

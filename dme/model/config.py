@@ -16,7 +16,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-from dme.evaluation.decoding import DECODINGS
+from dme.evaluation.decoding import DECODINGS, DEFAULT_MBR_TEMPERATURE
 
 T = TypeVar("T")
 
@@ -92,7 +92,7 @@ class TrainConfig:
     # how scores over the library become one trajectory, in validation (early stopping) and at prediction:
     # "argmax" (the paper) or "mbr" (consensus: least expected DTW-MT, dme.evaluation.decoding)
     decode: str = "argmax"
-    mbr_temperature: float = 0.25
+    mbr_temperature: float = DEFAULT_MBR_TEMPERATURE
 
     def __post_init__(self) -> None:
         _choice("train.margin", self.margin, MARGIN_MODES)
