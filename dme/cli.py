@@ -2,6 +2,7 @@
 
 dme evaluate --dataset robobarista-derived --method all-baselines --out runs/pack
 dme evaluate --dataset synthetic --method lang-nn --method grid-nn
+dme evaluate --dataset synthetic --method dme+mbr --method "dme+mbr train.pc_features=coarse train.use_scene=false"
 dme dtw-matrix --dataset robobarista-derived          # all-pairs DTW-MT, cached
 dme train ...        dme build-index ...        dme serve ...      (see ``dme COMMAND --help``)
 
@@ -145,15 +146,24 @@ def dataset_from_args(args: argparse.Namespace) -> Dataset:
     return ds
 
 
-def method_factory(name: str, seed: int = 0) -> Callable[[], Any]:
-    """A zero-argument factory for a method by name (a fresh instance per fold)."""
+def method_factory(spec: str, seed: int = 0) -> Callable[[], Any]:
+    """A zero-argument factory for a method (a fresh instance per fold). ``spec`` is a method name, or a trained
+    method's name followed by dotted config settings, ``"dme+mbr train.pc_features=coarse"``: the settings override
+    the variant's config and the whole spec (whitespace normalised) names the row. Raises ``ValueError`` on an
+    unknown name, a setting for a baseline, or an unknown key, before anything is trained."""
     from dme.evaluation.baselines import BASELINES, make_baseline
 
+    name, *settings = spec.split()
     if name in BASELINES:
+        if settings:
+            raise ValueError(f"method {spec!r}: settings apply to trained methods only ({name} is a baseline)")
         return lambda: make_baseline(name, seed=seed)
     from dme.model.method import make_method  # trained methods: dme, dme-*, sung2015
 
-    return lambda: make_method(name, seed=seed)
+    overrides = parse_key_values(settings, f"method {spec!r}:")
+    row = " ".join([name, *settings])
+    make_method(name, seed=seed, **overrides)  # unknown names and keys fail here, not after the first folds
+    return lambda: make_method(name, seed=seed, **overrides).named(row)
 
 
 def expand_methods(names: Sequence[str]) -> list[str]:
@@ -161,7 +171,7 @@ def expand_methods(names: Sequence[str]) -> list[str]:
 
     out: list[str] = []
     for n in names:
-        for m in BASELINES if n == "all-baselines" else (n,):
+        for m in BASELINES if n.strip() == "all-baselines" else (" ".join(n.split()),):
             if m not in out:
                 out.append(m)
     return out
@@ -172,10 +182,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from dme.evaluation.report import markdown_table, write_report
     from dme.evaluation.run import evaluate
 
-    ds = dataset_from_args(args)
     names = expand_methods(args.method or ["all-baselines"])
-    config = ProtocolConfig(seed=args.seed, folds=tuple(args.fold) if args.fold else None)
-    result = evaluate(ds, [method_factory(n, args.seed) for n in names], config, progress=not args.quiet)
+    try:  # a bad name or setting fails now, before the dataset is loaded
+        factories = [method_factory(n, args.seed) for n in names]
+    except (KeyError, ValueError, TypeError) as e:
+        raise SystemExit(f"dme evaluate: {e.args[0] if e.args else e}") from None
+    ds = dataset_from_args(args)
+    config = ProtocolConfig(seed=args.seed, folds=tuple(args.fold) if args.fold else None, target=args.target)
+    result = evaluate(ds, factories, config, progress=not args.quiet)
     table = markdown_table(result)
     print(table)
     out = args.out or f"runs/evaluate-{ds.name}"
@@ -241,11 +255,20 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         help="method name (repeatable): chance, oracle, lang-nn, grid-nn, lang-grid-nn, all-baselines, "
         "dme, dme-no-pretrain, dme-sda, dme-lmnn, dme-no-multiseg, sung2015; any but chance/oracle with the suffix "
-        "+mbr for consensus decoding, e.g. dme+mbr (default: all-baselines, which includes the NN +mbr rows; "
-        "without labelled scenes, e.g. the real pack, dme has no multiple segmentations either)",
+        "+mbr for consensus decoding, e.g. dme+mbr; a trained method may be followed by config settings, "
+        "'dme+mbr train.pc_features=coarse train.use_scene=false', which then name its row (default: all-baselines, "
+        "which includes the NN +mbr rows; without labelled scenes, e.g. the real pack, dme has no multiple "
+        "segmentations either)",
     )
     ev.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
     ev.add_argument("--seed", type=int, default=0, help="seed of the validation split and of the methods")
+    ev.add_argument(
+        "--target",
+        choices=("auto", "medoid"),
+        default="auto",
+        help="what a pick is scored against: auto = the expert demo where the dataset has one (synthetic), else the "
+        "medoid of the pair's crowd demos (the real pack); medoid = the medoid on any dataset (default: auto)",
+    )
     ev.add_argument("--out", default=None, help="output directory (default runs/evaluate-DATASET)")
     ev.add_argument("--quiet", action="store_true", help="no progress output")
     ev.set_defaults(func=cmd_evaluate)

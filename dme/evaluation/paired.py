@@ -77,7 +77,9 @@ def _present(methods: dict[str, MethodResult], names: Sequence[str], suffix: str
 def default_comparisons(methods: dict[str, MethodResult]) -> list[PairedTest]:
     """Every trained method against the strongest nearest-neighbour baseline present (by mean accuracy), and the
     full model against each of its variants — the comparisons Table I's claims rest on; the same again among the
-    ``+mbr`` (consensus-decoded) rows, and ``dme+mbr`` against ``dme``."""
+    ``+mbr`` (consensus-decoded) rows, and ``dme+mbr`` against ``dme``; a row with settings (``"dme+mbr
+    train.pc_features=coarse"``) against the same method without them and against the strongest baseline of its
+    decoding."""
     out: list[PairedTest] = []
     for suffix in ("", "+mbr"):  # argmax rows against argmax baselines; consensus-decoded rows against theirs
         baselines, trained = _present(methods, NN_BASELINES, suffix), _present(methods, TRAINED, suffix)
@@ -89,6 +91,15 @@ def default_comparisons(methods: dict[str, MethodResult]) -> list[PairedTest]:
             out += [paired_test(methods[full], methods[n]) for n in trained if n != full]
     if _present(methods, ("dme",), "") and _present(methods, ("dme",), "+mbr"):
         out.append(paired_test(methods["dme+mbr"], methods["dme"]))
+    for name in sorted(n for n in methods if " " in n and methods[n].predictions):
+        base = name.split(" ", 1)[0]
+        suffix = "+mbr" if base.endswith("+mbr") else ""
+        baselines = _present(methods, NN_BASELINES, suffix)
+        if base in methods and methods[base].predictions:
+            out.append(paired_test(methods[name], methods[base]))
+        if baselines:
+            best = max(baselines, key=lambda n: methods[n].aggregate("accuracy")[0])
+            out.append(paired_test(methods[name], methods[best]))
     return out
 
 

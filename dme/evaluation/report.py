@@ -39,8 +39,9 @@ ROW_ORDER = (
 
 
 def row_key(name: str) -> tuple[int, str]:
-    """Table order: ROW_ORDER, each ``X+mbr`` right after its ``X``, unknown names last."""
-    base = name.partition("+")[0]
+    """Table order: ROW_ORDER, each ``X+mbr`` right after its ``X`` and a row with settings (``"dme+mbr
+    train.pc_features=coarse"``) right after the row without them; unknown names last."""
+    base = name.split(" ", 1)[0].partition("+")[0]
     return (ROW_ORDER.index(base) if base in ROW_ORDER else len(ROW_ORDER), name)
 
 
@@ -55,7 +56,8 @@ def _paper_cell(v: tuple[float, float] | None) -> str:
 def markdown_table(result: EvaluationResult) -> str:
     names = sorted(result.methods, key=row_key)
     ds = result.dataset
-    target = "expert demo" if ds.get("expert_demos") else "medoid crowd demo"
+    expert = ds.get("expert_demos") and result.protocol.get("target", "auto") == "auto"
+    target = "expert demo" if expert else "medoid crowd demo"
     lines = [
         f"Dataset `{ds['name']}` ({ds['objects']} objects, {ds['pairs']} pairs, {ds['crowd_demos']} crowd demos); "
         f"5-fold CV by object, target = {target}; mean ± std over folds.",

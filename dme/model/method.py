@@ -50,6 +50,11 @@ class DMEMethod:
     def __post_init__(self) -> None:
         self.name = self.name or self.config.method
 
+    def named(self, name: str) -> DMEMethod:
+        """This method under another row name (``dme evaluate`` names a row with settings by its spec)."""
+        self.name = name
+        return self
+
     def fit(self, split: FoldSplit) -> None:
         self.trained = fit_split(split, self.config)
 

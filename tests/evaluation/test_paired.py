@@ -79,3 +79,22 @@ def test_mbr_rows_are_compared_among_themselves_and_with_the_paper_decoding() ->
         ("dme+mbr", "dme-lmnn+mbr"),
         ("dme+mbr", "dme"),
     ]
+
+
+def test_a_row_with_settings_is_compared_with_its_method_and_the_baseline_of_its_decoding() -> None:
+    methods = {
+        "lang-grid-nn": _method("lang-grid-nn", [5.0, 5.0, 20.0], accuracy=60.0),
+        "lang-grid-nn+mbr": _method("lang-grid-nn+mbr", [5.0, 5.0, 5.0], accuracy=90.0),
+        "dme+mbr": _method("dme+mbr", [5.0, 20.0, 5.0]),
+        "dme+mbr train.pc_features=coarse": _method("dme+mbr train.pc_features=coarse", [20.0, 20.0, 5.0]),
+        "dme train.t_s=5": _method("dme train.t_s=5", [5.0, 20.0, 20.0]),  # no plain "dme" row: baseline only
+    }
+    rows = [(t.first, t.second) for t in default_comparisons(methods)]
+    assert rows == [
+        ("dme+mbr", "lang-grid-nn+mbr"),
+        ("dme train.t_s=5", "lang-grid-nn"),
+        ("dme+mbr train.pc_features=coarse", "dme+mbr"),
+        ("dme+mbr train.pc_features=coarse", "lang-grid-nn+mbr"),
+    ]
+    coarse = default_comparisons(methods)[2]
+    assert (coarse.only_first, coarse.only_second) == (0, 1)
