@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dme.evaluation.decoding import DECODINGS, DEFAULT_MBR_TEMPERATURE, mbr_pick
-from dme.evaluation.protocol import FoldSplit, pair_target
+from dme.evaluation.protocol import FoldSplit
 from dme.features import bag_of_words, coarse_grids, training_vocabulary
 
 TIE_TOLERANCE = 1e-9
@@ -30,16 +30,6 @@ def _cosine_rows(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, np.float64)
     n = np.linalg.norm(a, axis=1, keepdims=True)
     return np.divide(a, n, out=np.zeros_like(a), where=n > 0)
-
-
-def _target_rows(split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
-    out = []
-    for p in pair_ids:
-        t = pair_target(split.dataset, split.dtw, p)
-        if t is None:
-            raise ValueError(f"pair {p} has no target (fewer than 2 crowd demos and no expert)")
-        out.append(t)
-    return np.asarray(out, np.int64)
 
 
 @dataclass
@@ -67,7 +57,7 @@ class OracleMethod:
         pass
 
     def predict(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
-        targets = _target_rows(split, pair_ids)
+        targets = split.target_rows(pair_ids)
         d = split.dtw[np.ix_(targets, split.pool)]
         return split.pool[np.argmin(d, axis=1)]
 

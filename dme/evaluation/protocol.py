@@ -4,6 +4,8 @@ Targets ("what a pick is scored against"):
 * where the dataset has an expert demonstration for a pair (synthetic; the paper's setting) — the expert;
 * otherwise (the real pack has no expert demos) the **medoid protocol**: the pair's crowd demo with the least
   summed DTW-MT to the pair's other crowd demos; pairs with fewer than 2 crowd demos are not evaluated.
+* ``ProtocolConfig(target="medoid")`` (``dme evaluate --target medoid``) uses the medoid protocol on every
+  dataset, experts or not: synthetic data scored the way the real pack is.
 
 The pool a method picks from is the crowd demonstrations of the training objects, validation objects
 excluded (the paper's first test fold: a pool of 962). Expert demos are never in the pool or in training.
@@ -20,6 +22,8 @@ import numpy as np
 
 from dme.data.dataset import Dataset
 
+TARGETS = ("auto", "medoid")
+
 
 @dataclass(frozen=True)
 class ProtocolConfig:
@@ -27,6 +31,11 @@ class ProtocolConfig:
     val_fraction: float = 0.1
     folds: tuple[int, ...] | None = None  # None: every fold of the dataset
     min_crowd_demos_for_medoid: int = 2
+    target: str = "auto"  # "auto": the expert demo where there is one, else the medoid; "medoid": always the medoid
+
+    def __post_init__(self) -> None:
+        if self.target not in TARGETS:
+            raise ValueError(f"unknown target {self.target!r}; choose one of {', '.join(TARGETS)}")
 
 
 @dataclass(eq=False)
@@ -50,6 +59,15 @@ class FoldSplit:
         """Crowd demo rows of a pair (any object)."""
         return np.asarray(self.dataset.crowd_demos_of.get(pair_id, []), np.int64)
 
+    def target_rows(self, pair_ids: Sequence[int]) -> np.ndarray:
+        """The target demo rows of validation or test pairs of this split (``ValueError`` for any other pair)."""
+        known = dict(zip(self.val_pairs, self.val_targets.tolist(), strict=True))
+        known.update(zip(self.test_pairs, self.test_targets.tolist(), strict=True))
+        missing = [p for p in pair_ids if p not in known]
+        if missing:
+            raise ValueError(f"pairs {missing[:5]} have no target in fold {self.fold} (not evaluated pairs)")
+        return np.asarray([known[p] for p in pair_ids], np.int64)
+
     def medoid(self, rows: Sequence[int] | np.ndarray) -> int:
         """The row among ``rows`` with the least summed DTW-MT to the others (first on ties)."""
         rows = np.asarray(rows, np.int64)
@@ -71,9 +89,10 @@ class Method(Protocol):
         ...
 
 
-def pair_target(ds: Dataset, dtw: np.ndarray, pair_id: int, min_demos: int = 2) -> int | None:
-    """Target demo row of a pair: its expert demo, else the medoid of its crowd demos (None if too few)."""
-    if pair_id in ds.expert_of:
+def pair_target(ds: Dataset, dtw: np.ndarray, pair_id: int, min_demos: int = 2, target: str = "auto") -> int | None:
+    """Target demo row of a pair: its expert demo (``target="auto"``), else the medoid of its crowd demos (None if
+    too few)."""
+    if target == "auto" and pair_id in ds.expert_of:
         return ds.expert_of[pair_id]
     rows = np.asarray(ds.crowd_demos_of.get(pair_id, []), np.int64)
     if rows.size < min_demos:
@@ -120,7 +139,7 @@ def make_splits(ds: Dataset, config: ProtocolConfig | None = None, dtw: np.ndarr
             for p in ds.pairs:
                 if p.object_id not in objects:
                     continue
-                t = pair_target(ds, dtw, p.pair_id, config.min_crowd_demos_for_medoid)
+                t = pair_target(ds, dtw, p.pair_id, config.min_crowd_demos_for_medoid, config.target)
                 if t is not None:
                     ids.append(p.pair_id)
                     targets.append(t)

@@ -94,7 +94,7 @@ class EvaluationResult:
         return cls(
             dataset=d["dataset"],
             content_hash=d["content_hash"],
-            protocol=d["protocol"],
+            protocol={"target": "auto", **d["protocol"]},  # reports from before ProtocolConfig.target
             methods=methods,
             wall_seconds=float(d.get("wall_seconds", 0.0)),
             dtw_seconds=float(d.get("dtw_matrix_seconds", 0.0)),

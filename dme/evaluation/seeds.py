@@ -44,6 +44,9 @@ def seed_rows(results: Sequence[EvaluationResult]) -> list[SeedRow]:
     for r in results:
         if r.content_hash != first.content_hash:
             raise ValueError(f"runs on different data: {r.content_hash[:12]} vs {first.content_hash[:12]}")
+        target, first_target = r.protocol.get("target", "auto"), first.protocol.get("target", "auto")
+        if target != first_target:
+            raise ValueError(f"runs with different targets (--target): {target} vs {first_target}")
         seed = int(r.protocol.get("seed", 0))
         for name, m in r.methods.items():
             if seed in by_method.setdefault(name, {}):

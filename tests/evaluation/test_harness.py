@@ -137,3 +137,51 @@ def test_reports_merge_into_one_table(tmp_path) -> None:
     other = evaluate(ds, [ChanceMethod()], ProtocolConfig(seed=3), dtw, False)
     with pytest.raises(ValueError, match="different data or protocols"):
         merge_results([a, other])
+
+
+def _with_experts(ds: Dataset, dtw: np.ndarray) -> tuple[Dataset, np.ndarray]:
+    """The same dataset plus one expert demo per pair (a copy of its last crowd demo's row, 0.5 off it)."""
+    n = len(ds.demos)
+    last = [max(rows) for _, rows in sorted(ds.crowd_demos_of.items())]
+    experts = [Demonstration(f"e{p}", p, ds.demos[r].trajectory, expert=True) for p, r in enumerate(last)]
+    idx = np.r_[np.arange(n), last]
+    full = dtw[np.ix_(idx, idx)].copy()
+    full[n:, :] += 0.5
+    full[:, n:] += 0.5
+    np.fill_diagonal(full, 0.0)
+    return Dataset(ds.name, ds.folds, ds.pairs, [*ds.demos, *experts]), full
+
+
+def test_target_medoid_scores_against_the_crowd_medoid_even_where_there_are_experts() -> None:
+    ds, dtw = _with_experts(*tiny_dataset())
+    auto = make_splits(ds, ProtocolConfig(), dtw)
+    medoid = make_splits(ds, ProtocolConfig(target="medoid"), dtw)
+    for a, m in zip(auto, medoid, strict=True):
+        assert a.test_pairs == m.test_pairs and a.val_pairs == m.val_pairs
+        assert all(ds.demos[t].expert for t in a.test_targets)
+        assert [int(t) for t in m.test_targets] == [pair_target(ds, dtw, p, target="medoid") for p in m.test_pairs]
+        assert not any(ds.demos[t].expert for t in m.test_targets)
+        assert m.target_rows(m.test_pairs).tolist() == m.test_targets.tolist()
+    res = evaluate(ds, [OracleMethod()], ProtocolConfig(target="medoid"), dtw, False)
+    assert all(p["dtw_mt"] == p["dtw_mt_of_pick"] for p in res.methods["oracle"].predictions)  # the split's targets
+    assert res.protocol["target"] == "medoid" and "target = medoid crowd demo" in markdown_table(res)
+    assert "target = expert demo" in markdown_table(evaluate(ds, [OracleMethod()], ProtocolConfig(), dtw, False))
+    with pytest.raises(ValueError, match="unknown target"):
+        ProtocolConfig(target="expert")
+    with pytest.raises(ValueError, match="no target"):
+        medoid[0].target_rows([medoid[0].train_pairs[0]])
+
+
+def test_reports_from_before_the_target_option_merge_with_new_ones(tmp_path) -> None:
+    from dme.evaluation.run import EvaluationResult, merge_results
+
+    ds, dtw = tiny_dataset()
+    old = write_report(evaluate(ds, [ChanceMethod()], ProtocolConfig(), dtw, False), tmp_path / "old")["json"]
+    d = json.loads(old.read_text())
+    del d["protocol"]["target"]  # the report.json of an earlier version
+    new = write_report(evaluate(ds, [OracleMethod()], ProtocolConfig(), dtw, False), tmp_path / "new")["json"]
+    runs = [EvaluationResult.from_json(d), EvaluationResult.from_json(json.loads(new.read_text()))]
+    assert set(merge_results(runs).methods) == {"chance", "oracle"}
+    med = evaluate(ds, [OracleMethod()], ProtocolConfig(target="medoid"), dtw, False)
+    with pytest.raises(ValueError, match="different data or protocols"):
+        merge_results([runs[0], med])

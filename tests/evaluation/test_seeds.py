@@ -41,6 +41,13 @@ def test_the_same_seed_twice_or_other_data_is_refused() -> None:
         seed_rows([_run(0, {"dme": [1.0]}), _run(0, {"dme": [2.0]})])
     with pytest.raises(ValueError, match="different data"):
         seed_rows([_run(0, {"dme": [1.0]}), _run(1, {"dme": [2.0]}, content_hash="other")])
+    medoid = _run(1, {"dme": [2.0]})
+    medoid.protocol["target"] = "medoid"
+    with pytest.raises(ValueError, match="different targets"):
+        seed_rows([_run(0, {"dme": [1.0]}), medoid])
+    auto = _run(1, {"dme": [2.0]})
+    auto.protocol["target"] = "auto"  # "auto" is what a report without the key meant
+    assert len(seed_rows([_run(0, {"dme": [1.0]}), auto])) == 1
 
 
 def test_cli_writes_table_json_and_plot(tmp_path: Path) -> None:
