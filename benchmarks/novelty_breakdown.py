@@ -3,6 +3,7 @@ side of its fold. Reads the ``report.json`` of finished ``dme evaluate`` runs (n
 
     python benchmarks/novelty_breakdown.py --dataset robobarista-derived runs/s4/pack-mbr --out runs/novelty-pack.png
     python benchmarks/novelty_breakdown.py --dataset synthetic runs/s4/synthetic-mbr --method dme+mbr --method lang-nn
+    python benchmarks/novelty_breakdown.py runs/s4/pack-mbr runs/s4/pack-mbr-seed{1,2,3,4}     # 5 seeds pooled
 
 Per test pair, on its fold's split (rebuilt from the report's protocol):
 
@@ -10,6 +11,7 @@ Per test pair, on its fold's split (rebuilt from the report's protocol):
   the training side, as the baselines build it); 1.0 = the same words as some training instruction;
 * part novelty: the same for the coarse 10³ grid.
 
+Runs of several protocol seeds (``dme evaluate --seed N``) are pooled: each seed's pairs on that seed's splits.
 Pairs are bucketed by the language similarity (``--edges``) and, separately, by the part similarity (its quartiles:
 grid cosines crowd into a narrow band); per bucket it prints the pair count and each method's accuracy pooled over
 the bucket's pairs (DTW-MT < 10 to the report's target). The PNG draws both.
@@ -70,28 +72,29 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="PNG path (default: none)")
     args = ap.parse_args()
 
-    result = merge_results(
-        [EvaluationResult.from_json(json.loads((Path(d) / "report.json").read_text())) for d in args.runs]
-    )
-    methods = [m for m in (args.method or DEFAULT_METHODS) if m in result.methods]
+    reports = [EvaluationResult.from_json(json.loads((Path(d) / "report.json").read_text())) for d in args.runs]
+    by_seed: dict[int, list[EvaluationResult]] = {}
+    for r in reports:  # runs of one protocol seed merge like `dme report`; seeds are pooled pair by pair
+        by_seed.setdefault(int(r.protocol.get("seed", 0)), []).append(r)
+    results = {seed: merge_results(rs) for seed, rs in sorted(by_seed.items())}
+    methods = [m for m in (args.method or DEFAULT_METHODS) if all(m in r.methods for r in results.values())]
     if not methods:
-        raise SystemExit(f"none of the methods are in the runs (they have {', '.join(result.methods)})")
+        raise SystemExit(f"none of the methods is in every seed's runs ({', '.join(results[min(results)].methods)})")
     ds = load_dataset(args.dataset)
-    if ds.content_hash != result.content_hash:
-        raise SystemExit(
-            f"the runs are on other data ({result.content_hash[:12]}) than {args.dataset} ({ds.content_hash[:12]})"
-        )
-    proto = {k: v for k, v in result.protocol.items() if k in ProtocolConfig.__dataclass_fields__}
-    proto["folds"] = tuple(proto["folds"]) if proto.get("folds") else None
-    splits = make_splits(ds, ProtocolConfig(**proto), dataset_dtw_matrix(ds, progress=False))
-    sim: dict[tuple[int, int], tuple[float, float]] = {}
-    for s in splits:
-        sim.update({(s.fold, p): v for p, v in nearest_training_similarity(ds, s).items()})
+    dtw = dataset_dtw_matrix(ds, progress=False)
+    sim: dict[tuple[int, int, int], tuple[float, float]] = {}
+    success: dict[str, dict[tuple[int, int, int], bool]] = {m: {} for m in methods}
+    for seed, result in results.items():
+        if ds.content_hash != result.content_hash:
+            raise SystemExit(f"the runs are on other data ({result.content_hash[:12]}) than {args.dataset}")
+        proto = {k: v for k, v in result.protocol.items() if k in ProtocolConfig.__dataclass_fields__}
+        proto["folds"] = tuple(proto["folds"]) if proto.get("folds") else None
+        for s in make_splits(ds, ProtocolConfig(**proto), dtw):
+            sim.update({(seed, s.fold, p): v for p, v in nearest_training_similarity(ds, s).items()})
+        for m in methods:
+            for p in result.methods[m].predictions:
+                success[m][(seed, p["fold"], p["pair_id"])] = p["dtw_mt"] < ACCURACY_THRESHOLD
     edges = tuple(sorted(args.edges))
-    success = {
-        m: {(p["fold"], p["pair_id"]): p["dtw_mt"] < ACCURACY_THRESHOLD for p in result.methods[m].predictions}
-        for m in methods
-    }
     keys = sorted(set.intersection(*(set(v) for v in success.values())))
     tables: dict[str, tuple[list[str], np.ndarray, dict[str, list[float]]]] = {}
     for which, col in (("language", 0), ("part (coarse grid)", 1)):
@@ -107,7 +110,10 @@ def main() -> None:
             for m in methods
         }
         tables[which] = (names, counts, acc)
-        print(f"\n{args.dataset}: accuracy (%) by the test pair's {which} similarity to the nearest training pair\n")
+        print(
+            f"\n{args.dataset}: accuracy (%) by the test pair's {which} similarity to the nearest training pair "
+            f"(seeds {', '.join(map(str, results))}: each pair once per seed)\n"
+        )
         print("| bucket | pairs | " + " | ".join(methods) + " |")
         print("|---|---|" + "---|" * len(methods))
         for i, n in enumerate(names):
@@ -143,7 +149,8 @@ def main() -> None:
             ax.grid(axis="y", alpha=0.3)
         axes[0].set_ylabel(f"accuracy (% of test pairs with DTW-MT < {ACCURACY_THRESHOLD:g})")
         axes[1].legend(fontsize=8, loc="upper left")
-        fig.suptitle(f"{args.dataset}: accuracy by novelty of the test pair ({', '.join(args.runs)})", fontsize=9)
+        seeds = ", ".join(map(str, results))
+        fig.suptitle(f"{args.dataset}: accuracy by novelty of the test pair (seeds {seeds}, pooled)", fontsize=10)
         fig.tight_layout()
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.out, dpi=110)
