@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dme.evaluation.report import ROW_ORDER
+from dme.evaluation.report import row_key
 from dme.evaluation.run import EvaluationResult
 
 
@@ -52,7 +52,7 @@ def seed_rows(results: Sequence[EvaluationResult]) -> list[SeedRow]:
             if seed in by_method.setdefault(name, {}):
                 raise ValueError(f"{name}: seed {seed} appears in two runs; pass each replicate once")
             by_method[name][seed] = (m.aggregate("accuracy")[0], m.aggregate("dtw_per_instruction")[0])
-    names = sorted(by_method, key=lambda n: (ROW_ORDER.index(n) if n in ROW_ORDER else len(ROW_ORDER), n))
+    names = sorted(by_method, key=row_key)  # the order of Table I: each +mbr row and row with settings after its own
     rows = []
     for n in names:
         seeds = sorted(by_method[n])

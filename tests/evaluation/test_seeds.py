@@ -83,3 +83,9 @@ def test_skip_leaves_a_replaced_row_out(tmp_path: Path) -> None:
     assert main([*dirs, "--skip", f"{dirs[0]}:dme", "--out", str(tmp_path / "o2")]) == 0
     rows = {r["method"]: r for r in json.loads((tmp_path / "o2" / "seeds.json").read_text())}
     assert rows["dme"]["accuracy"] == [60.0] and rows["lang-nn"]["accuracy"] == [40.0]
+
+
+def test_rows_follow_the_table_order() -> None:
+    accs = {n: [50.0] for n in ("dme+mbr", "zzz", "dme", "lang-grid-nn+mbr", "dme+mbr train.t_s=5", "lang-grid-nn")}
+    names = [r.method for r in seed_rows([_run(0, accs)])]
+    assert names == ["lang-grid-nn", "lang-grid-nn+mbr", "dme", "dme+mbr", "dme+mbr train.t_s=5", "zzz"]
