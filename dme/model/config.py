@@ -23,6 +23,7 @@ T = TypeVar("T")
 ACTIVATIONS = ("relu", "leaky_relu", "tanh", "sigmoid")  # leaky_relu: slope model.leaky_slope
 PRETRAIN_MODES = ("embedding", "sda", "none")  # full model | SDA instead of embedding pre-training | none
 MARGIN_MODES = ("loss", "constant")  # Δ-augmented (the paper) | LMNN-like margin 1, no loss augmentation
+PC_NORMS = ("max", "l2", "l2-center")  # point-cloud input scaling (dme.model.inputs.Normalization)
 PC_FEATURES = ("auto", "coarse", "compact")  # auto: compact (2000-d) when every pair has points, else coarse
 
 
@@ -67,6 +68,7 @@ class TrainConfig:
     pair_balanced: bool = True  # weight examples 1/|T_S,i| so that every training pair counts the same (validation)
     pretrain: str = "embedding"
     pc_features: str = "auto"
+    pc_norm: str = "max"  # point-cloud input scaling: max | l2 | l2-center (dme.model.inputs.Normalization)
     use_scene: bool = True  # context cells / ray fill from the dataset's scenes when it has them
     traj_standardize: bool = True  # z-score the 150-d trajectory inputs (constants in normalization.json)
     # a second segmentation of each training part and every candidate in SDA pre-training (method.md §3); "auto":
@@ -101,6 +103,7 @@ class TrainConfig:
             raise ValueError(f"train.mbr_temperature: {self.mbr_temperature} must be > 0")
         _choice("train.pretrain", self.pretrain, PRETRAIN_MODES)
         _choice("train.pc_features", self.pc_features, PC_FEATURES)
+        _choice("train.pc_norm", self.pc_norm, PC_NORMS)
         if not isinstance(self.multiple_segmentations, bool) and self.multiple_segmentations != "auto":
             raise ValueError(f"train.multiple_segmentations: {self.multiple_segmentations!r} not true|false|auto")
         if not self.delta_scale > 0:

@@ -292,7 +292,7 @@ def build_fold_data(split: FoldSplit, cfg: TrainConfig) -> FoldData:
         tokens = tokens + fx.tokens
         train_pairs = train_pairs + fx.pair_ids
         cand_raw = fx.cand_raw
-    norm = Normalization.fit(mode, pc_raw, traj_raw, cfg.traj_standardize)
+    norm = Normalization.fit(mode, pc_raw, traj_raw, cfg.traj_standardize, cfg.pc_norm)
     bow = bag_of_words(vocab, tokens)
     d_med = delta[medoid]
     relevant = d_med < cfg.t_s

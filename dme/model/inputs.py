@@ -1,13 +1,14 @@
 """Network inputs built exactly the same way in training and at serving time.
 
-* point cloud: ``coarse`` — the 1000-d 10³ grid (the real pack ships CJ's grids; else :func:`dme.grids.coarse_grid`);
-  ``compact`` — the 2000-d :func:`dme.grids.compact_grids` of the part's points, with the scene's other points and
-  the sensor origin (both mapped into the part frame) when the dataset has scenes;
+* point cloud: ``coarse`` — the 1000-d 10³ grid (the real pack ships CJ's grids; else
+  :func:`dme.grids.coarse_grid`); ``compact`` — the 2000-d :func:`dme.grids.compact_grids` of the part's points,
+  with the scene's other points and the sensor origin (both mapped into the part frame) when the dataset has scenes;
 * language: the bag of words over the training-side vocabulary (unknown words counted in ``<unk>``);
 * trajectory: :func:`dme.trajectory.encode` (150-d).
 
 :class:`Normalization` holds the input scaling constants (saved as ``normalization.json``): the point-cloud
-features are multiplied by ``pc_scale``; trajectories are z-scored per dimension.
+features are scaled as ``train.pc_norm`` says (``max``: multiplied by ``pc_scale``; ``l2``/``l2-center``: unit
+rows, centred or not, then scaled); trajectories are z-scored per dimension.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from dme.data.dataset import Dataset
 from dme.data.types import Pair, Scene
 from dme.grids import compact_grids, to_part_frame
 from dme.language import Vocabulary
+from dme.model.config import PC_NORMS
 
 _TRAJ_CACHE: dict[str, np.ndarray] = {}
 _PC_CACHE: dict[tuple[str, int, str, bool], np.ndarray] = {}  # (content hash, pair id, mode, use_scene)
@@ -29,32 +31,54 @@ _PC_CACHE: dict[tuple[str, int, str, bool], np.ndarray] = {}  # (content hash, p
 
 @dataclass(frozen=True)
 class Normalization:
+    """Input scaling. Point clouds by ``pc_norm``: ``max`` — ``x · pc_scale`` (1 / the largest training value);
+    ``l2`` — each input divided by its own L2 norm (the NN baseline's cosine geometry: a grid's overall mass no
+    longer matters), then ``· pc_scale``; ``l2-center`` — the same minus the training mean of those unit rows
+    (``pc_mean``), then ``· pc_scale``. ``pc_scale`` makes the largest training value 1 in every mode."""
+
     pc_features: str  # "coarse" | "compact"
     pc_scale: float
     traj_mean: np.ndarray  # (150,)
     traj_std: np.ndarray  # (150,)
+    pc_norm: str = "max"
+    pc_mean: np.ndarray | None = None  # (D_p,) with pc_norm="l2-center"
+
+    def __post_init__(self) -> None:
+        if self.pc_norm not in PC_NORMS:
+            raise ValueError(f"pc_norm {self.pc_norm!r}: choose one of {', '.join(PC_NORMS)}")
+        if (self.pc_norm == "l2-center") != (self.pc_mean is not None):
+            raise ValueError("pc_mean is needed with pc_norm='l2-center' and only then")
+
+    def _unscaled(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, np.float32)
+        if self.pc_norm == "max":
+            return x
+        n = np.linalg.norm(x, axis=-1, keepdims=True)
+        u = np.divide(x, n, out=np.zeros_like(x), where=n > 0)
+        return u - self.pc_mean if self.pc_mean is not None else u
 
     def pc(self, x: np.ndarray) -> np.ndarray:
-        return (np.asarray(x, np.float32) * np.float32(self.pc_scale)).astype(np.float32)
+        return (self._unscaled(x) * np.float32(self.pc_scale)).astype(np.float32)
 
     def traj(self, x: np.ndarray) -> np.ndarray:
         return ((np.asarray(x, np.float32) - self.traj_mean) / self.traj_std).astype(np.float32)
 
     def to_json(self) -> str:
-        return json.dumps(
-            {
-                "pc_features": self.pc_features,
-                "pc_scale": self.pc_scale,
-                "traj_mean": self.traj_mean.tolist(),
-                "traj_std": self.traj_std.tolist(),
-            },
-            indent=1,
-        )
+        d = {
+            "pc_features": self.pc_features,
+            "pc_scale": self.pc_scale,
+            "traj_mean": self.traj_mean.tolist(),
+            "traj_std": self.traj_std.tolist(),
+            "pc_norm": self.pc_norm,
+        }
+        if self.pc_mean is not None:
+            d["pc_mean"] = self.pc_mean.tolist()
+        return json.dumps(d, indent=1)
 
     @classmethod
     def from_json(cls, text: str) -> Normalization:
         d = json.loads(text)
-        unknown = set(d) - {"pc_features", "pc_scale", "traj_mean", "traj_std"}
+        unknown = set(d) - {"pc_features", "pc_scale", "traj_mean", "traj_std", "pc_norm", "pc_mean"}
         if unknown:
             raise KeyError(f"normalization.json: unknown keys {sorted(unknown)}")
         return cls(
@@ -62,18 +86,27 @@ class Normalization:
             float(d["pc_scale"]),
             np.asarray(d["traj_mean"], np.float32),
             np.asarray(d["traj_std"], np.float32),
+            d.get("pc_norm", "max"),  # files from before pc_norm: the max scaling they were trained with
+            np.asarray(d["pc_mean"], np.float32) if d.get("pc_mean") is not None else None,
         )
 
     @classmethod
-    def fit(cls, pc_features: str, pc_raw: np.ndarray, traj_raw: np.ndarray, standardize: bool) -> Normalization:
-        m = float(np.max(pc_raw)) if pc_raw.size else 1.0
+    def fit(
+        cls, pc_features: str, pc_raw: np.ndarray, traj_raw: np.ndarray, standardize: bool, pc_norm: str = "max"
+    ) -> Normalization:
         if standardize:
             mean = traj_raw.mean(0).astype(np.float32)
             std = np.maximum(traj_raw.std(0), 1e-2).astype(np.float32)  # floor: constant dims (padding, one-hot)
         else:
             mean = np.zeros(traj_raw.shape[1], np.float32)
             std = np.ones(traj_raw.shape[1], np.float32)
-        return cls(pc_features, 1.0 / m if m > 0 else 1.0, mean, std)
+        pc_mean = None
+        if pc_norm == "l2-center":
+            unit = Normalization(pc_features, 1.0, mean, std, "l2")._unscaled(pc_raw)
+            pc_mean = unit.mean(0).astype(np.float32) if len(unit) else np.zeros(pc_raw.shape[1], np.float32)
+        unscaled = Normalization(pc_features, 1.0, mean, std, pc_norm, pc_mean)._unscaled(pc_raw)
+        m = float(np.max(np.abs(unscaled))) if unscaled.size else 1.0
+        return cls(pc_features, 1.0 / m if m > 0 else 1.0, mean, std, pc_norm, pc_mean)
 
 
 def resolve_pc_features(ds: Dataset, mode: str) -> str:
