@@ -114,7 +114,7 @@ def plot(rows: list[SeedRow], path: Path, title: str) -> None:
     ax.set_title(title)
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -148,5 +148,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "seeds.md").write_text(text)
     (out / "seeds.json").write_text(json.dumps([asdict(r) for r in rows], indent=1))
-    plot(rows, out / "seeds.png", f"Accuracy over seeds — {results[0].dataset['name']}")
+    target = " (target: medoid crowd demo)" if results[0].protocol.get("target") == "medoid" else ""
+    plot(rows, out / "seeds.png", f"Accuracy over seeds — {results[0].dataset['name']}{target}")
     return 0
