@@ -6,21 +6,13 @@ pytest tests/benchmarks/test_grid_ablation.py
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from tests.benchmarks.conftest import load_benchmark
 from tests.model.conftest import tiny_dataset
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "grid_ablation.py"
-_spec = importlib.util.spec_from_file_location("grid_ablation", BENCH)
-assert _spec is not None and _spec.loader is not None
-ablation = importlib.util.module_from_spec(_spec)
-sys.modules["grid_ablation"] = ablation
-_spec.loader.exec_module(ablation)
+ablation = load_benchmark("grid_ablation")
 
 
 def test_shuffle_permutes_the_grids_and_keeps_the_rest() -> None:

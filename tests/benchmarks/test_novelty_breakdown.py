@@ -6,23 +6,15 @@ pytest tests/benchmarks/test_novelty_breakdown.py
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from dme.evaluation.protocol import ProtocolConfig, make_splits
 from dme.features import bag_of_words, coarse_grids, training_vocabulary
+from tests.benchmarks.conftest import load_benchmark
 from tests.model.conftest import encoding_dtw, tiny_dataset
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "novelty_breakdown.py"
-_spec = importlib.util.spec_from_file_location("novelty_breakdown", BENCH)
-assert _spec is not None and _spec.loader is not None
-novelty = importlib.util.module_from_spec(_spec)
-sys.modules["novelty_breakdown"] = novelty
-_spec.loader.exec_module(novelty)
+novelty = load_benchmark("novelty_breakdown")
 
 
 def _cos(a: np.ndarray, b: np.ndarray) -> float:
