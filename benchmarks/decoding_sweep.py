@@ -17,7 +17,7 @@ import argparse
 
 import numpy as np
 
-from dme.cli import parse_key_values
+from dme.cli import parse_method_spec
 from dme.data import load_dataset
 from dme.evaluation.baselines import BASELINES, make_baseline
 from dme.evaluation.decoding import decode
@@ -42,8 +42,7 @@ def main() -> None:
     dtw = dataset_dtw_matrix(ds, progress=False)
     splits = make_splits(ds, ProtocolConfig(seed=args.seed, val_fraction=args.val_fraction), dtw)
     for spec in args.settings:
-        name, *pairs = spec.split()
-        overrides = parse_key_values(pairs, f"setting {spec!r}:")
+        name, overrides = parse_method_spec(spec, "setting")
         dist: dict[tuple[str, float], list[np.ndarray]] = {d: [] for d in decodings}
         for split in splits:
             if name in BASELINES:

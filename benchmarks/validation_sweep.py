@@ -20,15 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dme.cli import parse_key_values
+from dme.cli import parse_method_spec
 from dme.data import load_dataset
 from dme.evaluation.protocol import ProtocolConfig, dataset_dtw_matrix, make_splits
 from dme.model.method import make_method
-
-
-def parse_setting(spec: str) -> tuple[str, dict[str, object]]:
-    method, *pairs = spec.split()
-    return method, parse_key_values(pairs, f"setting {spec!r}:")
 
 
 def main() -> None:
@@ -48,7 +43,7 @@ def main() -> None:
     )
     splits = make_splits(ds, protocol, dtw)
     for spec in args.settings:
-        method, overrides = parse_setting(spec)
+        method, overrides = parse_method_spec(spec, "setting")
         per = []
         for split in splits:
             t0, c0 = time.perf_counter(), time.process_time()

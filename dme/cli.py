@@ -146,6 +146,13 @@ def dataset_from_args(args: argparse.Namespace) -> Dataset:
     return ds
 
 
+def parse_method_spec(spec: str, what: str = "method") -> tuple[str, dict[str, Any]]:
+    """``"dme+mbr train.pc_features=coarse"`` → ``("dme+mbr", {"train.pc_features": "coarse"})`` (values as in
+    :func:`parse_key_values`; an item without ``=`` exits naming ``what`` and the spec)."""
+    name, *settings = spec.split()
+    return name, parse_key_values(settings, f"{what} {spec!r}:")
+
+
 def method_factory(spec: str, seed: int = 0) -> Callable[[], Any]:
     """A zero-argument factory for a method (a fresh instance per fold). ``spec`` is a method name, or a trained
     method's name followed by dotted config settings, ``"dme+mbr train.pc_features=coarse"``: the settings override
@@ -153,15 +160,14 @@ def method_factory(spec: str, seed: int = 0) -> Callable[[], Any]:
     unknown name, a setting for a baseline, or an unknown key, before anything is trained."""
     from dme.evaluation.baselines import BASELINES, make_baseline
 
-    name, *settings = spec.split()
+    name, overrides = parse_method_spec(spec)
     if name in BASELINES:
-        if settings:
+        if overrides:
             raise ValueError(f"method {spec!r}: settings apply to trained methods only ({name} is a baseline)")
         return lambda: make_baseline(name, seed=seed)
     from dme.model.method import make_method  # trained methods: dme, dme-*, sung2015
 
-    overrides = parse_key_values(settings, f"method {spec!r}:")
-    row = " ".join([name, *settings])
+    row = " ".join(spec.split())
     make_method(name, seed=seed, **overrides)  # unknown names and keys fail here, not after the first folds
     return lambda: make_method(name, seed=seed, **overrides).named(row)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from dme.cli import expand_methods, main, method_factory
+from dme.cli import expand_methods, main, method_factory, parse_method_spec
 from dme.evaluation.baselines import BASELINES
 from dme.evaluation.protocol import ProtocolConfig, make_splits
 from dme.evaluation.report import row_key
@@ -22,6 +22,16 @@ def test_settings_override_the_variant_and_the_spec_names_the_row() -> None:
     lmnn = method_factory("dme-lmnn model.dropout=0.1")()
     assert (lmnn.config.train.margin, lmnn.config.model.dropout) == ("constant", 0.1)
     assert method_factory("dme")().name == "dme" and method_factory("lang-nn")().name == "lang-nn"
+
+
+def test_parse_method_spec_shared_with_the_sweeps() -> None:
+    assert parse_method_spec("dme+mbr  train.t_s=5 train.pretrain=sda") == (
+        "dme+mbr",
+        {"train.t_s": 5, "train.pretrain": "sda"},
+    )
+    assert parse_method_spec("lang-nn") == ("lang-nn", {})
+    with pytest.raises(SystemExit, match=r"setting 'dme train\.t_s'"):
+        parse_method_spec("dme train.t_s", "setting")
 
 
 def test_the_settings_reach_the_trained_network() -> None:
