@@ -190,12 +190,16 @@ def cycles(modules: dict[str, Path], graph_edges: list[Edge]) -> list[list[str]]
 
 def upward(graph_edges: list[Edge]) -> list[Edge]:
     """Edges that break the layering (see the module docstring)."""
-    bad: list[Edge] = []
-    for e in graph_edges:
-        src_pkg, dst_pkg = e.src.split(".")[0], e.dst.split(".")[0]
-        if (dst_pkg != src_pkg and dst_pkg not in ALLOWED.get(src_pkg, set())) or (_in(e.dst, COMMANDS) and not _in(e.src, COMMANDS) and e.src not in COMMAND_USERS):
-            bad.append(e)
-    return bad
+    return [e for e in graph_edges if _crosses_layers(e) or _uses_commands(e)]
+
+
+def _crosses_layers(e: Edge) -> bool:
+    src_pkg, dst_pkg = e.src.split(".")[0], e.dst.split(".")[0]
+    return dst_pkg != src_pkg and dst_pkg not in ALLOWED.get(src_pkg, set())
+
+
+def _uses_commands(e: Edge) -> bool:
+    return _in(e.dst, COMMANDS) and not _in(e.src, COMMANDS) and e.src not in COMMAND_USERS
 
 
 def _in(module: str, package: str) -> bool:
