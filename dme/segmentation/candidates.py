@@ -24,7 +24,9 @@ Pipeline (Open3D where it has the operation, numpy for what it lacks):
 7. removal of segments too big (or too small) for a hand: extent along principal axes > ``max_extent`` (25 cm);
 8. two parameter sets (``scales``) run on the same normals cache; near-identical candidates (IoU ≥ ``dedup_iou``)
    are merged, keeping the first;
-9. every candidate is mapped back to the rows of the input cloud, and gets a part frame (:mod:`.frames`).
+9. optional (``panels``): large flat parts — drawer fronts, doors, sashes — as smooth regions cut at steps and
+   normal changes, bare and with the candidates standing on them (:mod:`.panels`);
+10. every candidate is mapped back to the rows of the input cloud, and gets a part frame (:mod:`.frames`).
 
 Run the tests: ``pytest tests/segmentation/test_candidates.py``; timing: ``python benchmarks/bench_segmentation.py``.
 """
@@ -45,6 +47,7 @@ from scipy.spatial import cKDTree
 
 from dme.segmentation.frames import part_frame
 from dme.segmentation.io import DEFAULT_MAX_POINTS, validate_point_cloud
+from dme.segmentation.panels import PanelConfig, panel_items
 
 o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
@@ -96,6 +99,10 @@ class SegmentationConfig:
     fill_margin: float = 0.025
     fill_height: float = 0.004
     dedup_iou: float = 0.8
+    panels: bool = (
+        False  # also large flat parts (drawer fronts, doors, sashes; :mod:`.panels`), with what stands on them
+    )
+    panel: PanelConfig = field(default_factory=PanelConfig)
     max_points: int = DEFAULT_MAX_POINTS
     threads: int = 2
     seed: int = 0
@@ -390,6 +397,11 @@ def generate_candidates(
                 for si, grown, _, _ in completed:
                     extra += _nested(kpts, normals[cfg.scales[si].radius_small], grown, origin, eps[si], cfg, si)
             completed = _deduplicate(completed + extra, cfg.dedup_iou)
+    if cfg.panels:
+        with _timed(t, "panels"):
+            small = normals[cfg.scales[0].radius_small]
+            found = panel_items(kpts, small, dons[0], origin, [it[1] for it in completed], cfg.panel)
+            completed = _deduplicate(completed + [(len(cfg.scales), v, n, c) for v, n, c in found], cfg.dedup_iou)
     with _timed(t, "frames"):
         candidates = []
         for si, grown, body_n, surface in completed:
