@@ -13,9 +13,13 @@ competes for the CPU. ``--driver wrk`` drives the same requests with wrk (one th
 connections, ``benchmarks/wrk_post.lua``), which costs far less CPU; ``both`` runs httpx then wrk.
 
 ``--workers N`` (N > 1) starts the server as ``python -m service`` with ``DME_WORKERS=N`` (what ``dme serve
---workers N`` runs): each worker has its own micro-batcher and its own Prometheus registry, so ``/metrics`` is
-per worker (whichever answers); the server CPU is then read from /proc over the whole process tree instead of
-``process_cpu_seconds_total``.
+--workers N`` runs): each worker has its own micro-batcher; ``/metrics`` sums the workers (multiprocess mode)
+but has no process CPU, so the server CPU is then read from /proc over the whole process tree.
+
+Overload (load shedding, ``DME_MAX_QUEUE``): run more clients than the server can serve; requests refused with
+429 are counted apart (``429 N``), the percentiles are of the admitted requests, ``errors`` are everything else::
+
+    python benchmarks/load_service.py --route part --concurrency 256 --seconds 20 --server-env DME_MAX_QUEUE=32
 """
 
 from __future__ import annotations
@@ -55,15 +59,26 @@ def synthetic_inputs(scene_points: int) -> tuple[np.ndarray, str, np.ndarray, np
 
 
 async def run_load(
-    url: str, path: str, body: bytes, params: dict[str, str], concurrency: int, seconds: float, timeout: float
+    url: str,
+    path: str,
+    body: bytes,
+    params: dict[str, str],
+    concurrency: int,
+    seconds: float,
+    timeout: float,
+    shed_backoff_s: float = 0.0,
 ) -> dict[str, float]:
+    """Closed loop: ``concurrency`` clients, each sending the next request when its last one is answered (after
+    ``shed_backoff_s`` when it was shed with 429). Latency percentiles are of the admitted (200) requests."""
     latencies: list[float] = []
+    shed = 0
     errors: dict[str, int] = {}
     stop_at = time.perf_counter() + seconds
     limits = httpx.Limits(max_connections=concurrency, max_keepalive_connections=concurrency)
     async with httpx.AsyncClient(base_url=url, timeout=timeout, limits=limits) as client:
 
         async def worker() -> None:
+            nonlocal shed
             while time.perf_counter() < stop_at:
                 t0 = time.perf_counter()
                 try:
@@ -72,6 +87,10 @@ async def run_load(
                     )
                     if r.status_code == 200:
                         latencies.append(time.perf_counter() - t0)
+                    elif r.status_code == 429:
+                        shed += 1
+                        if shed_backoff_s > 0:
+                            await asyncio.sleep(shed_backoff_s)
                     else:
                         errors[str(r.status_code)] = errors.get(str(r.status_code), 0) + 1
                 except httpx.HTTPError as exc:
@@ -87,6 +106,7 @@ async def run_load(
         "p50_ms": float(np.percentile(lat, 50)) if len(lat) else float("nan"),
         "p99_ms": float(np.percentile(lat, 99)) if len(lat) else float("nan"),
         "mean_ms": float(lat.mean()) if len(lat) else float("nan"),
+        "shed": shed,
         "errors": sum(errors.values()),
         "error_kinds": errors,  # type: ignore[dict-item]
         "elapsed_s": elapsed,
@@ -110,7 +130,7 @@ def run_wrk(
     line = next(ln for ln in out.splitlines() if ln.startswith("WRK_JSON "))
     r = json.loads(line[len("WRK_JSON ") :])
     ok = int(r["statuses"].get("200", 0))
-    errors = {k: int(v) for k, v in r["statuses"].items() if k != "200"}
+    errors = {k: int(v) for k, v in r["statuses"].items() if k not in ("200", "429")}
     errors.update({k: int(r[k]) for k in ("connect", "read", "write", "timeout") if r[k]})
     elapsed = r["duration_us"] / 1e6
     return {
@@ -118,7 +138,8 @@ def run_wrk(
         "rps": ok / elapsed,
         "p50_ms": r["p50_us"] / 1e3,
         "p99_ms": r["p99_us"] / 1e3,
-        "mean_ms": r["mean_us"] / 1e3,
+        "mean_ms": r["mean_us"] / 1e3,  # wrk's latencies include the 429 answers
+        "shed": int(r["statuses"].get("429", 0)),
         "errors": sum(errors.values()),
         "error_kinds": errors,  # type: ignore[dict-item]
         "elapsed_s": elapsed,
@@ -215,6 +236,9 @@ def main() -> None:
     ap.add_argument("--driver", choices=["httpx", "wrk", "both"], default="httpx", help="load generator")
     ap.add_argument("--workers", type=int, default=1, help="uvicorn workers of the started server")
     ap.add_argument("--repeats", type=int, default=1, help="runs per route and driver; the median is printed too")
+    ap.add_argument(
+        "--shed-backoff", type=float, default=0.0, help="seconds an httpx client waits after a 429 (default: none)"
+    )
     args = ap.parse_args()
 
     part, text, scene, origin, scene_text = synthetic_inputs(args.scene_points)
@@ -252,14 +276,17 @@ def main() -> None:
                     if driver == "wrk":
                         res = run_wrk(url, path, body, params, args.concurrency, secs, args.timeout)
                     else:
-                        res = asyncio.run(run_load(url, path, body, params, args.concurrency, secs, args.timeout))
+                        res = asyncio.run(
+                            run_load(url, path, body, params, args.concurrency, secs, args.timeout, args.shed_backoff)
+                        )
                     probe.join()
                     cpu_ms = (server_cpu_seconds(url, pid) - cpu0) / max(1, res["requests"] + res["errors"]) * 1000
                     results.append(res)
                     print(
                         f"{path:<16} {driver:<5} {len(pts):>7} pts  {res['requests']:>6} ok in "
                         f"{res['elapsed_s']:.1f} s  {res['rps']:8.1f} req/s  p50 {res['p50_ms']:8.1f} ms  "
-                        f"p99 {res['p99_ms']:8.1f} ms  errors {res['errors']} {res['error_kinds'] or ''}  "
+                        f"p99 {res['p99_ms']:8.1f} ms  429 {res['shed']}  "
+                        f"errors {res['errors']} {res['error_kinds'] or ''}  "
                         f"server CPU {cpu_ms:.2f} ms/request  load {load0:.2f} -> {os.getloadavg()[0]:.2f}"
                         + (f"  connections per worker {sorted(split.values())}" if len(split) > 1 else ""),
                         flush=True,
@@ -269,7 +296,7 @@ def main() -> None:
                     print(
                         f"{path:<16} {driver:<5} median of {len(results)}: {med['rps']:8.1f} req/s  "
                         f"p50 {med['p50_ms']:8.1f} ms  p99 {med['p99_ms']:8.1f} ms  "
-                        f"errors {sum(int(r['errors']) for r in results)}",
+                        f"429 {sum(int(r['shed']) for r in results)}  errors {sum(int(r['errors']) for r in results)}",
                         flush=True,
                     )
         m = httpx.get(url + "/metrics").text

@@ -64,6 +64,8 @@ class Runtime:
         if self.model_loader is None and self.settings.model_loader:
             self.model_loader = resolve_loader(self.settings.model_loader)
         self.in_flight = 0  # inference requests being served (counted by the routes)
+        self.scene_in_flight = 0  # of those, scene requests
+        self.max_in_flight, self.max_scene_in_flight = self.settings.queue_limits()
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
         self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision)
         self.holder.on_swap = self._on_swap
@@ -100,6 +102,20 @@ class Runtime:
             self.grids_warm = True
         except Exception as exc:  # the kernels then compile on first use, on the worker threads (never the loop)
             log.warning("grid kernel warm-up failed: %s", exc)
+
+    def queue_full(self, scene: bool) -> str | None:
+        """Why one more inference request (a scene one with ``scene``) must wait its turn elsewhere, or None."""
+        if self.in_flight >= self.max_in_flight:
+            return (
+                f"this worker already has {self.in_flight} inference requests in flight (DME_MAX_QUEUE="
+                f"{self.max_in_flight}); retry after the Retry-After seconds"
+            )
+        if scene and self.scene_in_flight >= self.max_scene_in_flight:
+            return (
+                f"this worker already has {self.scene_in_flight} scene requests in flight (DME_MAX_SCENE_QUEUE="
+                f"{self.max_scene_in_flight}); retry after the Retry-After seconds"
+            )
+        return None
 
     def inline_part_points(self) -> int:
         """The largest part whose inputs are computed on the event loop (0 when the kernels' warm-up failed)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
 
 from index_builder.artifact import Artifact
@@ -56,13 +56,22 @@ def _body(scene: bool) -> dict[str, Any]:
     return {"parameters": params, "requestBody": {"required": True, "content": content}}
 
 
-def _begin(request: Request) -> tuple[Runtime, Artifact]:
+def _begin(request: Request, scene: bool) -> tuple[Runtime, Artifact]:
+    """API key (401), artifact (503), then admission (429 with ``Retry-After`` when this worker's queue is full:
+    refusing at once, before the body is read, keeps the latency of the admitted requests bounded)."""
     runtime: Runtime = request.app.state.runtime
     check_inference_key(request, runtime.settings)
-    return runtime, current_artifact(runtime)
+    art = current_artifact(runtime)
+    reason = runtime.queue_full(scene)
+    if reason is not None:
+        runtime.metrics.shed.labels("scene" if scene else "part").inc()
+        raise HTTPException(429, reason, headers={"Retry-After": str(runtime.settings.retry_after_s)})
+    return runtime, art
 
 
-_ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 408, 413, 415, 422, 503)}
+_ERRORS: dict[int | str, dict[str, Any]] = {
+    code: {"model": ErrorOut} for code in (400, 401, 408, 413, 415, 422, 429, 503)
+}
 
 
 @router.post(
@@ -73,7 +82,7 @@ _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code i
     openapi_extra=_body(scene=False),
 )
 async def infer_part_route(request: Request) -> Response:
-    runtime, art = _begin(request)
+    runtime, art = _begin(request, scene=False)
     s = runtime.settings
     timer = Timer()
     runtime.in_flight += 1
@@ -105,10 +114,11 @@ async def infer_part_route(request: Request) -> Response:
     openapi_extra=_body(scene=True),
 )
 async def infer_scene_route(request: Request) -> Response:
-    runtime, art = _begin(request)
+    runtime, art = _begin(request, scene=True)
     s = runtime.settings
     timer = Timer()
     runtime.in_flight += 1
+    runtime.scene_in_flight += 1
     try:
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
         timer.lap("parse")
@@ -125,5 +135,6 @@ async def infer_scene_route(request: Request) -> Response:
         )
     finally:
         runtime.in_flight -= 1
+        runtime.scene_in_flight -= 1
     runtime.metrics.observe_stages(doc["timings_ms"])
     return Response(dumps(doc), media_type="application/json")
