@@ -1,7 +1,7 @@
 """``dme serve``: run the inference service with uvicorn (threads pinned by the settings).
 
     dme serve --artifact artifacts/default --port 8000
-    DME_WORKERS=2 dme serve                      # two worker processes (each its own model, index and metrics)
+    DME_WORKERS=2 dme serve                      # two worker processes (each its own model and index)
     python -m service --artifact artifacts/default
 
 Every ``--option`` overrides the matching ``DME_*`` environment variable (see :mod:`service.config`).
@@ -23,7 +23,8 @@ Connection limits (uvicorn 0.56 over h11; uvicorn itself has no header-read time
   (:class:`ReusePortListener`), so the kernel spreads new connections over the workers by their addresses. On
   uvicorn's shared socket, whichever worker woke first accepted a whole burst: of 32 keep-alive connections
   opened at once, splits of 32/0, 25/7 and 22/10 were seen, with one worker saturated and the other idle.
-  Without ``SO_REUSEPORT`` (or with port 0) the shared socket is used.
+  Without ``SO_REUSEPORT`` (or with port 0) the shared socket is used. The supervisor also creates the
+  workers' ``PROMETHEUS_MULTIPROC_DIR`` (:func:`multiprocess_metrics_dir`), so ``/metrics`` sums over them.
 * Not set: ``limit_concurrency`` (it counts open connections, so stalled clients would turn healthy requests
   into 503s) — cap connections per client in a reverse proxy in front of the service.
 """
@@ -32,11 +33,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import logging
 import os
+import shutil
 import socket
 import sys
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 TIMEOUT_KEEP_ALIVE_S = 5
@@ -233,7 +237,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from service.config import Settings
-    from service.main import create_app
+    from service.main import configure_logging, create_app
 
     overrides = {
         k: v
@@ -249,17 +253,38 @@ def run(args: argparse.Namespace) -> int:
     settings = Settings(**overrides)  # validated here, before any worker starts
     options = uvicorn_options(settings)
     if settings.workers == 1:
+        configure_logging(settings.log_level)  # the dme log and access lines, with request ids
         uvicorn.run(create_app(settings), **options)
         return 0
     # Several processes: each worker builds the app from DME_* variables, so the command-line overrides go there.
     for key, value in overrides.items():
         os.environ[f"DME_{key.upper()}"] = str(value)
     options["http"] = f"{__name__}:EnvHeaderTimeoutProtocol"
-    if reuseport_supported(settings.port):
-        serve_workers("service.main:app_from_env", settings.workers, options)
-    else:
-        uvicorn.run("service.main:app_from_env", factory=True, workers=settings.workers, **options)
+    with multiprocess_metrics_dir():
+        if reuseport_supported(settings.port):
+            serve_workers("service.main:app_from_env", settings.workers, options)
+        else:
+            uvicorn.run("service.main:app_from_env", factory=True, workers=settings.workers, **options)
     return 0
+
+
+@contextlib.contextmanager
+def multiprocess_metrics_dir() -> Iterator[str]:
+    """``PROMETHEUS_MULTIPROC_DIR`` for the workers (set before they are spawned, so ``/metrics`` sums over all of
+    them; see :mod:`service.metrics`): a fresh temporary directory, removed on exit, unless one is already set."""
+    from service.metrics import MULTIPROC_ENV, multiprocess_dir
+
+    given = multiprocess_dir()
+    if given is not None:
+        yield given
+        return
+    path = tempfile.mkdtemp(prefix="dme-metrics-")
+    os.environ[MULTIPROC_ENV] = path
+    try:
+        yield path
+    finally:
+        os.environ.pop(MULTIPROC_ENV, None)
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -271,11 +296,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def serve_main(argv: Sequence[str] | None = None) -> int:
-    from dme.cli import progress_for_logs
+    from dme.utils.progress import progress_for_logs
 
     progress_for_logs()
     parser = configure(argparse.ArgumentParser(prog="dme serve", description=__doc__))
     return run(parser.parse_args(argv))
 
 
-main = serve_main  # the name dme/cli.py delegates to
+main = serve_main  # the console script dme-serve (pyproject.toml)

@@ -9,7 +9,7 @@
 | ``DME_MAX_BODY_BYTES`` | 64 MiB | request bodies above this are refused with 413 before being read whole |
 | ``DME_BODY_TIMEOUT_S`` | 30 | a request body not received whole within this many seconds → 408 (slow clients) |
 | ``DME_HEADER_TIMEOUT_S`` | 10 | a connection without a whole request head this long is closed (408; service/cli.py) |
-| ``DME_WORKERS`` | 1 | uvicorn worker processes (each its own model and index; ``/metrics`` per worker) |
+| ``DME_WORKERS`` | 1 | uvicorn worker processes (each its own model and index; ``/metrics`` sums them) |
 | ``DME_MAX_POINTS`` | 2,000,000 | points per cloud (scene or part); more → 413 |
 | ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
 | ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
@@ -17,6 +17,10 @@
 | ``DME_SEGMENTATION_WORKERS`` | 1 | threads for Open3D/segmentation and input preparation |
 | ``DME_INLINE_PART_POINTS`` | 4,096 | parts of at most this many points get their grids on the event loop (**) |
 | ``DME_BATCH_MAX_SIZE`` / ``DME_BATCH_MAX_DELAY_MS`` | 64 / 2.0 | micro-batching: max batch, max wait (ms) |
+| ``DME_MAX_QUEUE`` | 2 × batch max size | inference requests in flight per worker; more → 429 + ``Retry-After`` |
+| ``DME_MAX_SCENE_QUEUE`` | 4 × segmentation workers | of those, scene requests (segmentation: the slow step) |
+| ``DME_RETRY_AFTER_S`` | 1 | the ``Retry-After`` of a shed request (seconds) |
+| ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
 | ``DME_CORS_ORIGINS`` | ``[]`` | JSON list of allowed origins; CORS is off when empty |
@@ -59,11 +63,22 @@ class Settings(BaseSettings):
     inline_part_points: int = Field(4096, ge=0)
     batch_max_size: int = Field(64, ge=1)
     batch_max_delay_ms: float = Field(2.0, ge=0.0)
+    max_queue: int | None = Field(None, ge=1)  # default 2 × batch_max_size (see queue_limits)
+    max_scene_queue: int | None = Field(None, ge=1)  # default 4 × segmentation_workers
+    retry_after_s: int = Field(1, ge=1)
     api_key: SecretStr | None = None
     admin_api_key: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)
     log_level: str = "info"
+    access_log: bool = True  # one INFO line per request on the "dme.access" logger, with its request id
     model_loader: str | None = None  # "module:function" taking the model dir; default dme.model.checkpoint
+
+    def queue_limits(self) -> tuple[int, int]:
+        """(inference requests, scene requests) admitted in flight per worker before 429s: two full micro-batches
+        (one running, one filling) and four scenes per segmentation thread, unless set."""
+        total = self.max_queue if self.max_queue is not None else 2 * self.batch_max_size
+        scene = self.max_scene_queue if self.max_scene_queue is not None else 4 * self.segmentation_workers
+        return total, min(scene, total)
 
     @model_validator(mode="after")
     def _safe(self) -> Settings:

@@ -26,6 +26,12 @@ _POINTS = {"type": "array", "items": {"type": "array", "items": {"type": "number
 _MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 
 
+_BINARY_INSTRUCTION = (
+    "with a binary body: required (on the scene route, or repeated `step`); ignored with a JSON body, "
+    "which carries its own"
+)
+
+
 def _body(scene: bool) -> dict[str, Any]:
     props: dict[str, Any] = {
         "points": {**_POINTS, "minItems": 1, "description": "N×3 points in metres"},
@@ -37,14 +43,17 @@ def _body(scene: bool) -> dict[str, Any]:
         props["sensor_origin"] = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
     else:
         props["frame"] = {**_MATRIX, "description": "T_scene_part (4×4); default identity"}
-    content: dict[str, Any] = {
-        "application/json": {"schema": {"type": "object", "properties": props, "required": ["points"]}}
-    }
+    body: dict[str, Any] = {"type": "object", "properties": props, "required": ["points"]}
+    if scene:  # an instruction or a manual
+        body["anyOf"] = [{"required": ["instruction"]}, {"required": ["steps"]}]
+    else:
+        body["required"].append("instruction")
+    content: dict[str, Any] = {"application/json": {"schema": body}}
     for ct in CONTENT_TYPES:
         content[ct] = {"schema": {"type": "string", "format": "binary"}}
     # binary bodies carry everything else in the query string (ignored for JSON bodies)
     q: list[tuple[str, dict[str, Any]]] = [
-        ("instruction", {"type": "string"}),
+        ("instruction", {"type": "string", "description": _BINARY_INSTRUCTION}),
         ("k", {"type": "integer", "minimum": 1}),
         ("format", {"type": "string", "enum": sorted(set(CONTENT_TYPES.values()))}),
     ]
