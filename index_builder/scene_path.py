@@ -1,0 +1,85 @@
+"""The scene path without HTTP: segmentation → candidate ranking → part-frame inputs → embedding + FAISS search.
+
+The service's scene route (``service/pipeline.py`` through ``service/segmenter.py``) and ``dme evaluate-scenes``
+both call these functions, so the evaluation's numbers are the service's::
+
+    from index_builder.scene_path import segment, choose, part_frame_inputs, retrieve_numpy
+    cands = segment(points, origin)                                  # list of dme.segmentation Candidate
+    (cand, score), = choose(artifact, cands, points, origin, ["pull the handle"])
+    part_pts, others, origin_part = part_frame_inputs(cand, points, origin)
+    scores, ids = retrieve_numpy(artifact, part_pts, "pull the handle", 1, others, origin_part)
+
+Run the tests: ``pytest tests/index_builder/test_scene_path.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from dme.language import tokenize
+from index_builder.artifact import Artifact, ArtifactError
+from index_builder.inputs import part_inputs
+
+
+class NoSegmentDatabaseError(ArtifactError):
+    """The artifact was built without segments, so it cannot rank the candidates of a scene."""
+
+
+def segment(points: np.ndarray, sensor_origin: np.ndarray, threads: int = 1) -> list[Any]:
+    """Part candidates of a scene cloud (metres, sensor frame), the service's segmentation settings."""
+    from dme.segmentation.candidates import SegmentationConfig, generate_candidates
+
+    cfg = replace(SegmentationConfig(), threads=max(1, int(threads)), max_points=max(len(points), 1))
+    return generate_candidates(points, sensor_origin=sensor_origin, config=cfg).candidates
+
+
+def choose(
+    artifact: Artifact, cands: list[Any], points: np.ndarray, origin: np.ndarray, instructions: Sequence[str]
+) -> list[tuple[Any, float]]:
+    """The chosen candidate and its (renormalised) ranking score for each instruction, in step order."""
+    db = artifact.segments
+    if db is None:
+        raise NoSegmentDatabaseError(
+            f"artifact {artifact.version} has no segment database, so scenes cannot be segmented; "
+            "send a pre-segmented part to /v1/infer/part or rebuild the artifact with segments"
+        )
+    from dme.segmentation.ranking import choose_parts_for_manual
+
+    picks = choose_parts_for_manual(points, cands, [tokenize(t) for t in instructions], db, origin)
+    return [(cands[i], float(s)) for i, s in picks]
+
+
+def part_frame_inputs(cand: Any, points: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(part points, the other scene points, the sensor origin), all in the candidate's part frame."""
+    T = np.asarray(cand.frame, np.float64)
+    R, t = T[:3, :3], T[:3, 3]
+    keep = np.ones(len(points), bool)
+    keep[cand.indices] = False
+    others = ((points[keep].astype(np.float64) - t) @ R).astype(np.float32)
+    origin_part = ((np.asarray(origin, np.float64) - t) @ R).astype(np.float32)
+    return cand.part_points(), others, origin_part
+
+
+def search_k(artifact: Artifact, k: int) -> int:
+    """How many neighbours the service searches for a request of ``k`` (at least 2, for the confidence gap)."""
+    return min(max(int(k), 2), len(artifact.library))
+
+
+def retrieve_numpy(
+    artifact: Artifact,
+    part_points: np.ndarray,
+    instruction: str,
+    k: int,
+    scene_points: np.ndarray | None = None,
+    sensor_origin: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(scores, ids) of the top :func:`search_k` library trajectories for one part, unbatched (the service's
+    micro-batcher runs the same ``embed_pairs`` + ``Artifact.search`` on a batch of these inputs)."""
+    pc, bow = part_inputs(artifact.model, part_points, tokenize(instruction), scene_points, sensor_origin)
+    q = np.ascontiguousarray(artifact.model.embed_pairs(pc[None], bow[None]), np.float32)
+    scores, ids = artifact.search(q, search_k(artifact, k))
+    return scores[0], ids[0]
