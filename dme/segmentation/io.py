@@ -11,8 +11,8 @@ person who sent the file: it says what is wrong and what to send instead. Suppor
 
 * PLY ``ascii``, ``binary_little_endian`` and ``binary_big_endian``; vertex properties ``x, y, z`` of any scalar type
   and optional ``red, green, blue`` (uchar → /255, float kept); other elements (faces) after the vertices are ignored.
-* PCD ``ascii`` and ``binary`` (``binary_compressed`` is refused with a hint); fields ``x y z`` and optional ``rgb`` /
-  ``rgba`` (packed) or ``r g b``.
+* PCD ``ascii``, ``binary`` and ``binary_compressed`` (LZF, PCL's column-major layout; our own decompressor,
+  :func:`lzf_decompress`); fields ``x y z`` and optional ``rgb`` / ``rgba`` (packed) or ``r g b``.
 * XYZ text: one point per line, ``x y z [r g b]`` separated by spaces or commas; ``#`` comments.
 * ``.npy``: an (N,3) or (N,6) numeric array, read with ``allow_pickle=False`` — object (pickled) arrays are refused.
 * raw: little-endian float32, N×3 values, no header.
@@ -22,6 +22,7 @@ Run the tests: ``pytest tests/segmentation/test_io.py``.
 
 from __future__ import annotations
 
+import functools
 import io
 import re
 import warnings
@@ -49,6 +50,7 @@ class PointCloud:
 
     points: np.ndarray
     colors: np.ndarray | None = None
+    rows: np.ndarray | None = None  # with drop_nonfinite: each point's row in the file (None: nothing dropped)
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -174,13 +176,19 @@ def load_point_cloud(
         raise PointCloudError(f"unknown point-cloud format {format!r}; use one of {', '.join(FORMATS)}")
     points, colors = parsers[fmt](data, max_points)
     what = f"{fmt.upper()} point cloud"
+    rows = None
     if drop_nonfinite and points.ndim == 2 and points.shape[1:] == (3,):
         keep = np.isfinite(points).all(axis=1)
         if not keep.all():
+            if not keep.any():
+                raise PointCloudError(
+                    f"{what}: all {len(points):,} points have NaN or infinite coordinates; send a cloud with depth"
+                )
+            rows = np.flatnonzero(keep)
             points = points[keep]
             colors = None if colors is None else colors[keep]
     pts = validate_point_cloud(points, max_points, what)
-    return PointCloud(pts, _validate_colors(colors, pts.shape[0], what))
+    return PointCloud(pts, _validate_colors(colors, pts.shape[0], what), rows)
 
 
 def _check_count(n: int, max_points: int, fmt: str) -> None:
@@ -420,9 +428,30 @@ def _parse_pcd(data: bytes, max_points: int) -> tuple[np.ndarray, np.ndarray | N
         col = {name: rec[name].astype(np.float64) for name, _ in columns}
         raw_rgb = {name: rec[name] for name, _ in columns if name in ("rgb", "rgba")}
     elif mode == "binary_compressed":
-        raise PointCloudError("PCD: DATA binary_compressed is not supported; save the cloud as 'binary' or 'ascii'")
+        # uint32 compressed size, uint32 uncompressed size, LZF data; uncompressed: each field's n values in turn
+        if len(data) - body < 8:
+            raise PointCloudError("PCD: truncated file: binary_compressed data has no size header")
+        csize, usize = (int(v) for v in np.frombuffer(data, "<u4", count=2, offset=body))
+        itemsizes = [np.dtype(t).itemsize for _, t in columns]
+        if usize != n * sum(itemsizes):
+            raise PointCloudError(
+                f"PCD: malformed binary_compressed data: {usize:,} uncompressed bytes for {n:,} points of "
+                f"{sum(itemsizes)} bytes each"
+            )
+        if len(data) - body - 8 < csize:
+            raise PointCloudError(
+                f"PCD: truncated file: {csize:,} compressed bytes declared, {len(data) - body - 8:,} follow"
+            )
+        raw = lzf_decompress(data[body + 8 : body + 8 + csize], usize) if n else b""
+        col, raw_rgb, off = {}, {}, 0
+        for (name, t), size in zip(columns, itemsizes, strict=True):
+            values = np.frombuffer(raw, "<" + t, count=n, offset=off)
+            off += n * size
+            col[name] = values.astype(np.float64)
+            if name in ("rgb", "rgba"):
+                raw_rgb[name] = values
     else:
-        raise PointCloudError(f"PCD: malformed header: unknown DATA mode {mode!r} (use ascii or binary)")
+        raise PointCloudError(f"PCD: malformed header: unknown DATA mode {mode!r} (use ascii, binary, ...)")
     points = np.stack([col["x"], col["y"], col["z"]], axis=1)
     colors = None
     if raw_rgb:
@@ -433,6 +462,61 @@ def _parse_pcd(data: bytes, max_points: int) -> tuple[np.ndarray, np.ndarray | N
     elif all(k in col for k in "rgb"):
         colors = np.stack([col["r"], col["g"], col["b"]], axis=1).astype(np.float32)
     return points, colors
+
+
+@functools.cache
+def _lzf_kernel():  # type: ignore[no-untyped-def]
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def kernel(src: np.ndarray, dst: np.ndarray) -> int:
+        """liblzf's ``lzf_decompress``: bytes written, or -1 (corrupt input) / -2 (output would overflow)."""
+        ip, op, n_in, n_out = 0, 0, src.shape[0], dst.shape[0]
+        while ip < n_in:
+            ctrl = np.int64(src[ip])
+            ip += 1
+            if ctrl < 32:  # a literal run of ctrl + 1 bytes
+                ctrl += 1
+                if op + ctrl > n_out:
+                    return -2
+                if ip + ctrl > n_in:
+                    return -1
+                dst[op : op + ctrl] = src[ip : ip + ctrl]
+                ip += ctrl
+                op += ctrl
+            else:  # a back reference: length (3 bits, + a byte when 7) and offset (5 bits + a byte)
+                length = ctrl >> 5
+                if length == 7:
+                    if ip >= n_in:
+                        return -1
+                    length += np.int64(src[ip])
+                    ip += 1
+                if ip >= n_in:
+                    return -1
+                ref = op - ((ctrl & 0x1F) << 8) - 1 - np.int64(src[ip])
+                ip += 1
+                length += 2
+                if op + length > n_out:
+                    return -2
+                if ref < 0:
+                    return -1
+                for k in range(length):  # byte by byte: the reference may overlap the output
+                    dst[op + k] = dst[ref + k]
+                op += length
+        return op
+
+    return kernel
+
+
+def lzf_decompress(data: bytes, size: int) -> bytes:
+    """LZF-decompress ``data`` into exactly ``size`` bytes (PCD ``binary_compressed``); PointCloudError if the data
+    is corrupt or does not decompress to ``size`` bytes."""
+    dst = np.empty(size, np.uint8)
+    got = int(_lzf_kernel()(np.frombuffer(data, np.uint8), dst))
+    if got != size:
+        why = {-1: "corrupt", -2: "longer than declared"}.get(got, f"{got:,} bytes, not {size:,}")
+        raise PointCloudError(f"PCD: binary_compressed data does not decompress ({why}); re-save the file")
+    return dst.tobytes()
 
 
 # --------------------------------------------------------------------------------------------------------------
