@@ -14,7 +14,8 @@ A scene set is one directory::
        "file": "short_cabinet-s0.npz", "preview": "short_cabinet-s0.png",
        "joint_state": {"joint name": value, ...},
        "parts": [{"label": 1, "name": "top_drawer", "kind": "drawer", "n_visible": 2210}, ...],
-       "instructions": [{"text": "open the top drawer", "part_label": 1, "motion": "pull"}, ...]}]}
+       "instructions": [{"text": "open the top drawer", "part_label": 1, "motion": "pull"}, ...],
+       "meta": {...}}]}                      optional: how the view was made (sensor pose, support, clutter, ...)
 
 ``motion`` is one of :data:`MOTION_KINDS`. Load with :func:`load_scene_set`; write with :func:`save_scene_set`.
 """
@@ -66,6 +67,7 @@ class LabelledScene:
     instructions: list[SceneInstruction]
     joint_state: dict[str, float] = field(default_factory=dict)
     preview: str | None = None
+    meta: dict[str, Any] = field(default_factory=dict)  # how the view was made (sensor pose, support, ...), JSON-able
 
     def part(self, label: int) -> ScenePart:
         for p in self.parts:
@@ -116,6 +118,7 @@ def save_scene_set(
                 "joint_state": {k: float(v) for k, v in s.joint_state.items()},
                 "parts": [asdict(p) for p in s.parts],
                 "instructions": [asdict(i) for i in s.instructions],
+                **({"meta": s.meta} if s.meta else {}),
             }
         )
     manifest = {"format": FORMAT, "seed": int(seed), "source": source, **(extra or {}), "scenes": records}
@@ -148,6 +151,7 @@ def load_scene_set(directory: str | Path, split: str | None = None) -> list[Labe
                 instructions=[SceneInstruction(**i) for i in r["instructions"]],
                 joint_state=dict(r.get("joint_state", {})),
                 preview=r.get("preview"),
+                meta=dict(r.get("meta", {})),
             )
         _check(scene)
         out.append(scene)

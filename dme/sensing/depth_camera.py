@@ -220,6 +220,8 @@ def render_depth_view(
             o3d.core.Tensor(np.ascontiguousarray(m.triangles, np.uint32)),
         )
         geometry_to_mesh[int(gid)] = i
+    if not geometry_to_mesh:
+        raise ValueError("render_depth_view: the meshes have no triangles")
     origin = np.asarray(pose.origin, np.float64)
     dirs, z_per_t = _pixel_rays(config, pose)
     rays = np.concatenate([np.broadcast_to(origin, dirs.shape), dirs], axis=1).astype(np.float32)
@@ -232,9 +234,11 @@ def render_depth_view(
     z = t * z_per_t
     valid = np.isfinite(t) & (z >= config.min_range) & (z <= config.max_range)
     mesh_index = np.full(len(t), -1, np.int64)
-    mesh_index[valid] = [geometry_to_mesh[int(g)] for g in gids[valid]]
+    lookup = np.full(max(geometry_to_mesh) + 1, -1, np.int64)
+    lookup[list(geometry_to_mesh)] = list(geometry_to_mesh.values())
+    mesh_index[valid] = lookup[gids[valid]]
     labels = np.zeros(len(t), np.int32)
-    labels[valid] = np.array([meshes[i].label for i in mesh_index[valid]], np.int32)
+    labels[valid] = np.array([m.label for m in meshes], np.int32)[mesh_index[valid]]
 
     rng = np.random.default_rng(seed)
     # mixed pixels, found on the clean depth image: a pixel whose 4-neighbour is a jump away in depth
@@ -253,7 +257,8 @@ def render_depth_view(
                 nb_ok[edge_row, :] = False
             else:
                 nb_ok[:, edge_row] = False
-            jump = np.where(finite & nb_ok, np.abs(nb - depth_img), 0.0)
+            with np.errstate(invalid="ignore"):  # inf - inf where neither pixel has a return
+                jump = np.where(finite & nb_ok, np.abs(nb - depth_img), 0.0)
             better = jump > best_jump
             best_jump = np.where(better, jump, best_jump)
             other = np.where(better, nb, other)

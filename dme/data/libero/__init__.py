@@ -1,0 +1,1 @@
+"""LIBERO appliance assets as labelled single-view scenes: fetching, MJCF loading, composition."""
