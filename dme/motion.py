@@ -1,0 +1,168 @@
+"""What a trajectory does to its part, from its geometry: one of the scene sets' motion kinds.
+
+    from dme.motion import motion_kind
+    kind = motion_kind(trajectory_in_scene, T_scene_part, up=(0, 0, 1))   # "press", "pull", "turn_cw", ...
+
+How (all in the part frame: z = the part's outward normal, ``up`` = the scene's up axis mapped into it):
+
+1. the contact phase: with a grasp (an open waypoint before a closed/holding run) the longest closed/holding run;
+   a run that starts the trajectory (pressing or sliding with closed fingers) loses its approach, the leading
+   moves along the tool's approach axis (the first column of the waypoint's rotation, wrist → fingertips),
+   and a run that ends it loses its retreat, the trailing moves against that axis (tiny moves count as either);
+2. turn: the tool rotates by at least ``TURN_DEG`` over the phase about an axis within 45° of the normal; the
+   sign of the rotation about +z, seen facing the part (from outside, looking along −z), gives cw (negative)
+   or ccw (positive);
+3. press: the phase is shorter than ``MIN_MOVE`` (the fingers went in along their axis and came back out);
+4. otherwise the displacement from the phase's start to where it first gets half its largest excursion (a pull
+   held and let back counts; an arc counts by its first half), split into the normal, world-up and sideways
+   components, decides: along the normal → pull (out) or push (in); along world up → lift or push_down;
+   sideways → slide. On a horizontal face (normal within 30° of up) the normal is up: out → lift, in → push_down.
+
+:data:`SYNTHETIC_KINDS` maps the synthetic generator's motion labels (``dme/data/synthetic/motions.py``) to the
+kinds their experts must get; labels whose kind depends on the part's pose or on the reading are mapped to
+several kinds (or none). Run the tests: ``pytest tests/test_motion.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dme.data.types import Trajectory
+from dme.trajectory import transform_inverse
+
+OPEN = 0
+TURN_DEG = 30.0  # tool rotation about the normal that makes a turn
+TURN_AXIS_COS = float(np.cos(np.radians(45.0)))
+MIN_MOVE = 0.01  # m: a contact phase shorter than this is a press
+TINY = 0.002  # m: a move this short is neither approach nor manipulation
+STILL_DEG = 3.0  # the approach keeps the tool's orientation within this
+AXIS_COS = 0.98  # a move within ~11° of the tool axis is an approach / retreat move
+FIRST_AXIS_COS = 0.85  # the first move of a phase that starts the trajectory: within ~30°
+HORIZONTAL_COS = float(np.cos(np.radians(30.0)))
+
+# synthetic motion label → the kinds its expert demonstration may get (first = the nominal one); one kind =
+# unambiguous, several = the kind depends on the part's mount or variant, empty = none applies (holding a cup)
+SYNTHETIC_KINDS: dict[str, tuple[str, ...]] = {
+    "knob_rotate_cw": ("turn_cw",),
+    "knob_rotate_ccw": ("turn_ccw",),
+    "dial_rotate_cw": ("turn_cw",),
+    "dial_rotate_ccw": ("turn_ccw",),
+    "button_push": ("press",),
+    "button_slide_up": ("slide", "lift"),  # on a front face the cap slides up
+    "button_slide_down": ("slide", "push_down"),
+    "lever_push_down": ("push_down",),
+    "lever_pull_up": ("lift",),
+    "lever_lift_up": ("lift",),
+    "lever_push_left": ("slide",),
+    "lever_push_right": ("slide",),
+    "lever_slide_down": ("push_down", "slide"),
+    "handle_pull_open": ("pull",),
+    "handle_pull_down": ("pull", "push_down"),  # a door hinged below: out and down
+    "handle_lift": ("lift", "pull"),
+    "handle_press_down": ("push_down", "press", "push"),  # pressed and released
+    "bar_push": ("push", "press"),  # pushed and released
+    "bar_pull": ("pull",),
+    "nozzle_hold_below": (),
+    "nozzle_hold_front": (),
+    "nozzle_pull_down": ("pull", "push_down"),
+    "nozzle_swing_aside": ("slide", "turn_cw", "turn_ccw"),
+    "switch_flip_up": ("lift", "press"),  # a rocker is pressed, a toggle flipped
+    "switch_flip_down": ("push_down", "press"),
+}
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else v
+
+
+def contact_phase(traj: Trajectory) -> tuple[int, int]:
+    """(first, last) waypoint index of the contact phase of a part-frame trajectory (see the module docstring)."""
+    g = np.asarray(traj.gripper)
+    n = len(g)
+    engaged = g != OPEN
+    if not engaged.any():  # never closes: the whole trajectory, approach and retreat stripped
+        start, end = 0, n - 1
+    else:
+        runs: list[tuple[int, int]] = []
+        i = 0
+        while i < n:
+            if engaged[i]:
+                j = i
+                while j + 1 < n and engaged[j + 1]:
+                    j += 1
+                runs.append((i, j))
+                i = j + 1
+            else:
+                i += 1
+        start, end = max(runs, key=lambda r: (r[1] - r[0], -r[0]))
+    P = traj.positions
+    rot = Rotation.from_quat(traj.orientations)
+    axis = rot.as_matrix()[:, :, 0]  # approach axis (wrist → fingertips) per waypoint
+    first = start
+    if start == 0 or not engaged.any():  # the approach: at the starting orientation, along its axis
+        while start < end:
+            d = P[start + 1] - P[start]
+            turned = np.degrees((rot[start + 1] * rot[first].inv()).magnitude()) > STILL_DEG
+            cos = FIRST_AXIS_COS if start == first else AXIS_COS  # the first move comes from afar
+            if not turned and (np.linalg.norm(d) < TINY or float(_unit(d) @ axis[first]) > cos):
+                start += 1
+            else:
+                break
+    if end == n - 1 or not engaged.any():  # the retreat: back along the current or the approach axis
+        while end > start:
+            d = P[end] - P[end - 1]
+            back = max(float(_unit(d) @ -axis[end - 1]), float(_unit(d) @ -axis[first]))
+            if np.linalg.norm(d) < TINY or back > AXIS_COS:
+                end -= 1
+            else:
+                break
+    return start, end
+
+
+def motion_kind(
+    trajectory: Trajectory, part_frame: np.ndarray, up: Sequence[float] | np.ndarray = (0.0, 0.0, 1.0)
+) -> str:
+    """The motion kind (one of :data:`MOTION_KINDS`) of a scene-frame trajectory on the part with frame
+    ``part_frame`` (``T_scene_part``, 4×4) in a scene whose up axis is ``up``."""
+    T = np.asarray(part_frame, np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"motion_kind: part_frame has shape {T.shape}, expected 4×4")
+    u_scene = np.asarray(up, np.float64).reshape(-1)
+    if u_scene.shape != (3,) or np.linalg.norm(u_scene) < 1e-9:
+        raise ValueError(f"motion_kind: up must be a non-zero 3-vector, got {up!r}")
+    traj = transform_inverse(trajectory, T)
+    u = _unit(T[:3, :3].T @ u_scene)  # world up in the part frame
+    i0, i1 = contact_phase(traj)
+    R = Rotation.from_quat(traj.orientations[i0 : i1 + 1])
+    rots = (R * R[0].inv()).as_rotvec()  # rotation since the phase started, part frame
+    angles = np.linalg.norm(rots, axis=1)
+    j = int(np.argmax(angles))
+    if np.degrees(angles[j]) >= TURN_DEG and abs(rots[j, 2]) / angles[j] >= TURN_AXIS_COS:
+        return "turn_cw" if rots[j, 2] < 0 else "turn_ccw"
+    P = traj.positions[i0 : i1 + 1]
+    reach = np.linalg.norm(P - P[0], axis=1)
+    if float(reach.max()) < MIN_MOVE:
+        return "press"
+    # the way out to half the largest excursion: a pull held and let back counts, and an arc (a door on its
+    # hinge, a lever about its pivot) counts by its first half, before it curls sideways
+    d = P[int(np.argmax(reach >= 0.5 * reach.max()))] - P[0]
+    z = np.array([0.0, 0.0, 1.0])
+    if abs(float(u @ z)) >= HORIZONTAL_COS:  # a horizontal face: the normal is (anti-)up
+        along = float(d @ z) * np.sign(float(u @ z))
+        side = float(np.linalg.norm(d - (d @ z) * z))
+        if side > abs(along):
+            return "slide"
+        return "lift" if along > 0 else "push_down"
+    up_in_plane = _unit(u - (u @ z) * z)
+    sideways = np.cross(z, up_in_plane)
+    comps = {"normal": float(d @ z), "up": float(d @ up_in_plane), "side": float(d @ sideways)}
+    main = max(comps, key=lambda k: abs(comps[k]))
+    if main == "normal":
+        return "pull" if comps["normal"] > 0 else "push"
+    if main == "up":
+        return "lift" if comps["up"] > 0 else "push_down"
+    return "slide"
