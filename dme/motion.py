@@ -20,7 +20,8 @@ How (all in the part frame: z = the part's outward normal, ``up`` = the scene's 
 
 :data:`SYNTHETIC_KINDS` maps the synthetic generator's motion labels (``dme/data/synthetic/motions.py``) to the
 kinds their experts must get; labels whose kind depends on the part's pose or on the reading are mapped to
-several kinds (or none). Run the tests: ``pytest tests/test_motion.py``.
+several kinds (or none). The agreement on the experts: ``python -m dme.motion [N_OBJECTS]``; the tests:
+``pytest tests/test_motion.py``.
 """
 
 from __future__ import annotations
@@ -166,3 +167,51 @@ def motion_kind(
     if main == "up":
         return "lift" if comps["up"] > 0 else "push_down"
     return "slide"
+
+
+def synthetic_agreement(n_objects: int = 115, normalized: bool = False) -> dict[str, dict[str, int]]:
+    """Per synthetic motion label: how many expert demos get one of its kinds (``hit``) of how many (``n``) —
+    the generator's first ``n_objects`` objects, raw keyframes or the 15 normalised waypoints the library serves."""
+    from dme.data.synthetic import SyntheticConfig, generate
+    from dme.trajectory import interpolate, normalize_length, transform
+
+    ds = generate(SyntheticConfig(n_objects=n_objects, points_per_scene=2000))
+    pairs = {p.pair_id: p for p in ds.pairs}
+    out: dict[str, dict[str, int]] = {}
+    for d in ds.demos:
+        p = pairs[d.pair_id]
+        if not d.expert or p.part is None or p.motion is None:
+            continue
+        t = normalize_length(interpolate(d.trajectory)) if normalized else d.trajectory
+        T = p.part.frame
+        kind = motion_kind(transform(t, T), T)
+        row = out.setdefault(p.motion, {"n": 0, "hit": 0})
+        row["n"] += 1
+        row["hit"] += int(kind in SYNTHETIC_KINDS[p.motion])
+        row[kind] = row.get(kind, 0) + 1
+    return dict(sorted(out.items()))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the classifier's agreement with the synthetic experts' labels (``python -m dme.motion [N]``)."""
+    import sys
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    n = int(args[0]) if args else 115
+    for normalized in (False, True):
+        rows = synthetic_agreement(n, normalized)
+        print(f"synthetic experts, {n} objects, {'15 normalised waypoints' if normalized else 'raw keyframes'}:")
+        for group, keep in (("unambiguous", 1), ("ambiguous", 2)):
+            sel = {
+                m: r for m, r in rows.items() if (len(SYNTHETIC_KINDS[m]) == 1) == (keep == 1) and SYNTHETIC_KINDS[m]
+            }
+            n_all, hit = sum(r["n"] for r in sel.values()), sum(r["hit"] for r in sel.values())
+            print(f"  {group}: {hit}/{n_all} = {100 * hit / max(n_all, 1):.1f} %")
+            for m, r in sel.items():
+                got = {k: v for k, v in r.items() if k not in ("n", "hit")}
+                print(f"    {m:20s} {r['hit']:3d}/{r['n']:<3d} expected {'|'.join(SYNTHETIC_KINDS[m])}: {got}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
