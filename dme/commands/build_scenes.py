@@ -48,7 +48,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     from dme.data.libero.assets import AssetError
-    from dme.data.libero.scenes import BuildConfig, build_scene_set
+    from dme.data.libero.scenes import BuildConfig, build_scene_set, summarize
 
     objects = [o.strip() for o in args.objects.split(",") if o.strip()]
     try:
@@ -65,8 +65,7 @@ def run(args: argparse.Namespace) -> int:
     except (AssetError, ValueError) as e:
         print(f"dme build-scenes: {e}", file=sys.stderr)
         return 2
-    n_ins = sum(len(s.instructions) for s in scenes)
-    print(f"{len(scenes)} scenes, {n_ins} instructions in {args.out}")
+    print(summarize(scenes))
     return 0
 
 

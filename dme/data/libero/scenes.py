@@ -366,3 +366,23 @@ def build_scene_set(
     save_scene_set(out, scenes, seed=seed, source=SOURCE, extra=extra)
     log(f"wrote {len(scenes)} scenes to {out} in {time.monotonic() - t0:.1f} s")
     return scenes
+
+
+def summarize(scenes: Sequence[LabelledScene]) -> str:
+    """Per object: split, scenes, instructions, parts, points per scene (min / median / max)."""
+    lines = ["object          split  scenes  instructions  parts  points min / median / max"]
+    for name in dict.fromkeys(s.object for s in scenes):
+        mine = [s for s in scenes if s.object == name]
+        n = np.array([len(s.points) for s in mine])
+        parts = ",".join(p.name for p in mine[0].parts)
+        n_ins = sum(len(s.instructions) for s in mine)
+        lines.append(
+            f"{name:15s} {mine[0].split:5s} {len(mine):7d} {n_ins:13d}  {len(mine[0].parts):5d}  "
+            f"{n.min()} / {int(np.median(n))} / {n.max()}   ({parts})"
+        )
+    n = np.array([len(s.points) for s in scenes])
+    lines.append(
+        f"all: {len(scenes)} scenes, {sum(len(s.instructions) for s in scenes)} instructions, points "
+        f"{n.min()} / {int(np.median(n))} / {n.max()}"
+    )
+    return "\n".join(lines)
