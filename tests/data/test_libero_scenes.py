@@ -99,6 +99,8 @@ def test_build_one_object_end_to_end_and_deterministic(short_cabinet_xml: Path, 
         np.testing.assert_array_equal(s.labels, t.labels)
         assert s.instructions == t.instructions and s.parts == t.parts
         assert s.split == "val" and np.isfinite(s.points).all()
+        assert s.meta == t.meta and s.meta["support"] in ("table", "counter")  # the per-scene record round-trips
+        assert s.meta["crop_lo"][2] < s.points[:, 2].min() and s.meta["wall_y"] < s.points[:, 1].max()
         assert 30_000 <= len(s.points) <= 150_000
         # every moving body is a labelled part, and every label in the cloud is a part (or 0)
         assert {p.name for p in s.parts} == {"top_drawer", "middle_drawer", "bottom_drawer"}

@@ -45,6 +45,7 @@ class PosedGeom:
     alpha: float
     vertices: np.ndarray  # (V,3) float64
     triangles: np.ndarray  # (T,3) int32
+    reflectance: float = 0.0  # the material's (MuJoCo's 0..1 mirror reflectance)
 
 
 def _patched_xml(path: Path) -> str:
@@ -169,6 +170,7 @@ class ArticulatedModel:
                     alpha=alpha,
                     vertices=verts @ rot.T + d.geom_xpos[gi],
                     triangles=tris,
+                    reflectance=float(m.mat_reflectance[mat]) if mat >= 0 else 0.0,
                 )
             )
         return out

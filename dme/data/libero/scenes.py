@@ -78,6 +78,18 @@ def _yaw(deg: float) -> np.ndarray:
     return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
 
 
+GLASS_DROPOUT = 0.9  # glass (and any see-through material) loses most returns
+MIRROR_DROPOUT = 0.35  # so does polished metal, less so
+MIRROR_REFLECTANCE = 0.9
+
+
+def _dropout(g: PosedGeom, spec: ObjectSpec) -> float:
+    """The share of returns a geom loses to its material: glass most, mirror-like metal (chrome) a good part."""
+    if g.material in spec.glass_materials or g.alpha < 0.5:
+        return GLASS_DROPOUT
+    return MIRROR_DROPOUT if g.reflectance >= MIRROR_REFLECTANCE else 0.0
+
+
 def _box_mesh(lo: Sequence[float], hi: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     m = o3d.geometry.TriangleMesh.create_box(*np.subtract(hi, lo))
     m.translate(np.asarray(lo, np.float64))
@@ -178,7 +190,7 @@ class SceneBuilder:
         for g in geoms:
             v = g.vertices @ rot.T + shift
             obj_pts.append(v)
-            dropout = 0.9 if g.material in spec.glass_materials else 0.0
+            dropout = _dropout(g, spec)
             meshes.append(LabelledMesh(v, g.triangles, spec.label_of(g), dropout=dropout))
         allv = np.concatenate(obj_pts)
         lo, hi = allv.min(0), allv.max(0)
