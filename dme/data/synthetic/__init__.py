@@ -32,6 +32,16 @@ Frames
 * Trajectories live in the part frame (``dme.data.types`` conventions); the gripper orientation's first axis
   is the approach (wrist → fingertips) direction, the second the finger-closing axis (see ``motions``).
 
+Worlds
+------
+``SyntheticConfig(world="robobarista")`` (the default, dataset ``synthetic``) is the Table-I world above, byte
+for byte. ``world="household"`` (dataset ``household``) is the household world of
+:mod:`dme.data.synthetic.household`: drawers, hinged doors, stove knob rows, small buttons, mixer levers, taps,
+spouts, sliding sashes, switches and kettle / pot handles on kitchen-size and table-top objects, worded by
+:mod:`dme.data.synthetic.household_language` and seen by the RealSense-like ``sensor.REALSENSE`` view; a share
+``old_share`` of its objects are the appliances above. ``Dataset.extras["motion_kinds"]`` maps every pair id to
+its ``dme.data.scene_set.MOTION_KINDS`` kind (``motions.MOTION_KIND``; None for "hold a cup under the nozzle").
+
 Determinism: every object and pair draws from its own ``numpy.random.default_rng([seed, index, …])``, so a
 seed gives identical bytes (``Dataset.content_hash``) and the first k objects do not depend on ``n_objects``
 (folds do, they are balanced over all objects).
@@ -40,18 +50,26 @@ seed gives identical bytes (``Dataset.content_hash``) and the first k objects do
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from dme.data.dataset import Dataset
 from dme.data.synthetic.language import instruction_text, position_words
-from dme.data.synthetic.motions import WRONG_KINDS, crowd_trajectory, expert_trajectory, motion_of, nominal_params
-from dme.data.synthetic.sensor import SensorConfig, render, sensor_pose
+from dme.data.synthetic.motions import (
+    MOTION_KIND,
+    WRONG_KINDS,
+    crowd_trajectory,
+    expert_trajectory,
+    motion_of,
+    nominal_params,
+)
+from dme.data.synthetic.sensor import REALSENSE, SensorConfig, render, sensor_pose
 from dme.data.synthetic.shapes import ObjectModel, make_object, random_kind
 from dme.data.types import Demonstration, Instruction, Manual, Pair, Part, Scene
 
 N_FOLDS = 5
+WORLDS = ("robobarista", "household")
 
 
 @dataclass(frozen=True)
@@ -68,7 +86,23 @@ class SyntheticConfig:
     def min_points(self) -> int:
         return max(3, min(self.min_part_points, self.points_per_scene // 1500))
 
-    sensor: SensorConfig = field(default_factory=SensorConfig)
+    sensor: SensorConfig | None = None  # None: the world's sensor (Kinect-like; household: sensor.REALSENSE)
+    world: str = "robobarista"  # "robobarista" (dataset synthetic, Table I) | "household" (dataset household)
+    old_share: float = 0.2  # household: share of objects that are the robobarista world's appliances
+
+    def __post_init__(self) -> None:
+        if self.world not in WORLDS:
+            raise ValueError(f"SyntheticConfig.world: unknown world {self.world!r}; choose one of {', '.join(WORLDS)}")
+        if not 0.0 <= self.old_share <= 1.0:
+            raise ValueError(f"SyntheticConfig.old_share: {self.old_share} is not in [0, 1]")
+        if self.n_objects < 1 or self.points_per_scene < 100:
+            raise ValueError("SyntheticConfig: need n_objects >= 1 and points_per_scene >= 100")
+
+    @property
+    def sensor_config(self) -> SensorConfig:
+        if self.sensor is not None:
+            return self.sensor
+        return REALSENSE if self.world == "household" else SensorConfig()
 
 
 def _view_object(rng: np.random.Generator, model: ObjectModel, cfg: SyntheticConfig) -> tuple[np.ndarray, ...]:
@@ -79,8 +113,8 @@ def _view_object(rng: np.random.Generator, model: ObjectModel, cfg: SyntheticCon
     focus = model.body + [q for p in model.parts for q in p.world_prims()]
     best = None
     for _attempt in range(6):
-        origin, R = sensor_pose(rng, model.center, cfg.sensor, min_elev, az_bias)
-        view = render(rng, prims, focus, origin, R, cfg.points_per_scene, cfg.sensor, protect=len(model.parts))
+        origin, R = sensor_pose(rng, model.center, cfg.sensor_config, min_elev, az_bias)
+        view = render(rng, prims, focus, origin, R, cfg.points_per_scene, cfg.sensor_config, protect=len(model.parts))
         counts = np.bincount(view.labels[view.labels >= 0], minlength=len(model.parts))
         score = int(np.sum(counts >= cfg.min_points()))
         if best is None or score > best[0]:
@@ -106,6 +140,10 @@ def _manual_groups(rng: np.random.Generator, order: list[int]) -> list[list[int]
 def generate(config: SyntheticConfig | None = None, progress: bool = False) -> Dataset:
     """Build the synthetic dataset for ``config`` (deterministic for a seed)."""
     cfg = config or SyntheticConfig()
+    household = cfg.world == "household"
+    if household:
+        from dme.data.synthetic import household as hh
+        from dme.data.synthetic.household_language import household_instruction, household_position
     seed = int(cfg.seed)
     pairs: list[Pair] = []
     crowd: list[Demonstration] = []
@@ -116,10 +154,16 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
     t0 = time.time()
     for i, oid in enumerate(object_ids):
         orng = np.random.default_rng([seed, i, 1])
-        kind = random_kind(orng)
+        kind = hh.random_kind(orng, cfg.old_share) if household else random_kind(orng)
         for redo in range(10):  # a new model when no part can be seen well enough
-            model = make_object(orng, oid, kind)
-            points, labels, origin, counts = _view_object(np.random.default_rng([seed, i, 2, redo]), model, cfg)
+            vrng = np.random.default_rng([seed, i, 2, redo])
+            if household:
+                model = hh.make_household_object(orng, oid, kind)
+                view, counts = hh.household_view(vrng, model, cfg.points_per_scene, cfg.sensor_config, cfg.min_points())
+                points, labels, origin = view.points, view.labels, view.origin
+            else:
+                model = make_object(orng, oid, kind)
+                points, labels, origin, counts = _view_object(vrng, model, cfg)
             keep = [k for k in range(len(model.parts)) if counts[k] >= cfg.min_points()]
             if keep:
                 break
@@ -139,8 +183,18 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
         pair_of_part: list[int] = []
         object_pairs: list[tuple[int, object, str, dict[str, float]]] = []
         for j, part in enumerate(parts):
-            motion = motion_of(part, lrng)
-            text = instruction_text(lrng, motion, part.category, kind, position_words(descr, j), part.tag, part.variant)
+            if household and part.params.get("household"):
+                motion = hh.household_motion(part, lrng) or motion_of(part, lrng)
+                pos = household_position(lrng, [(p.category, p.frame[:3, 3]) for p in parts], j)
+                opens = None
+                if "dir_sign" in part.params:
+                    opens = ("right" in motion) == (part.params["dir_sign"] > 0)
+                text = household_instruction(lrng, motion, part.category, kind, pos, part.tag, part.variant, opens)
+            else:
+                motion = motion_of(part, lrng)
+                text = instruction_text(
+                    lrng, motion, part.category, kind, position_words(descr, j), part.tag, part.variant
+                )
             inv = np.linalg.inv(part.frame)
             sel = points[labels == j]
             local = sel @ inv[:3, :3].T + inv[:3, 3]
@@ -184,15 +238,18 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
     frng = np.random.default_rng([seed, 99])
     perm = frng.permutation(cfg.n_objects)
     folds = {object_ids[int(o)]: int(r % N_FOLDS) + 1 for r, o in enumerate(perm)}
+    name = "household" if household else "synthetic"
+    what = "household objects" if household else "synthetic appliances"
     return Dataset(
-        name="synthetic",
+        name=name,
         folds=folds,
         pairs=pairs,
         demos=crowd + experts,
         manuals=manuals,
         scenes=scenes,
-        description=f"synthetic appliances (seed {seed}, {cfg.n_objects} objects, {cfg.points_per_scene} pts/scene)",
+        description=f"{what} (seed {seed}, {cfg.n_objects} objects, {cfg.points_per_scene} pts/scene)",
+        extras={"world": cfg.world, "motion_kinds": {p.pair_id: MOTION_KIND.get(str(p.motion)) for p in pairs}},
     )
 
 
-__all__ = ["SensorConfig", "SyntheticConfig", "generate"]
+__all__ = ["WORLDS", "SensorConfig", "SyntheticConfig", "generate"]

@@ -10,6 +10,12 @@ parameters, a crowd demonstration perturbs them (approach distance, tilt, roll, 
 adds pose noise, skipped and extra waypoints; a share of the crowd is wrong (reverse direction, the motion of
 another part of the object, another motion, sloppy).
 
+The household world (``dme.data.synthetic.household``) adds :data:`HOUSEHOLD_MOTIONS` (drawers, hinged doors,
+single-lever mixers, swivel spouts, sliding sashes, lifted kettles and pots), built in the same part-frame
+conventions. :data:`MOTION_KIND` maps every motion label that acts on its part to one of
+``dme.data.scene_set.MOTION_KINDS`` (the two "hold a cup under the nozzle" labels do not act on the part and
+have no kind).
+
     python -c "from dme.data.synthetic.motions import MOTIONS; print(MOTIONS)"
 """
 
@@ -55,7 +61,76 @@ MOTIONS = (
     "switch_flip_up",
     "switch_flip_down",
 )
+HOUSEHOLD_MOTIONS = (
+    "drawer_pull_open",
+    "drawer_push_closed",
+    "door_pull_open",
+    "door_push_closed",
+    "mixer_lift",
+    "mixer_push_down",
+    "mixer_turn_left",
+    "mixer_turn_right",
+    "spout_swing_left",
+    "spout_swing_right",
+    "sash_slide_left",
+    "sash_slide_right",
+    "sash_slide_up",
+    "handle_lift_object",
+)
+# What each motion does to its part, as one of dme.data.scene_set.MOTION_KINDS (seen facing the part; a lever
+# pointing at the user, turned to the user's left, turns clockwise seen from above)
+MOTION_KIND: dict[str, str] = {
+    "knob_rotate_cw": "turn_cw",
+    "knob_rotate_ccw": "turn_ccw",
+    "dial_rotate_cw": "turn_cw",
+    "dial_rotate_ccw": "turn_ccw",
+    "button_push": "press",
+    "button_slide_up": "slide",
+    "button_slide_down": "slide",
+    "lever_push_down": "push_down",
+    "lever_pull_up": "lift",
+    "lever_lift_up": "lift",
+    "lever_push_left": "slide",
+    "lever_push_right": "slide",
+    "lever_slide_down": "push_down",
+    "handle_pull_open": "pull",
+    "handle_pull_down": "pull",
+    "handle_lift": "lift",
+    "handle_press_down": "push_down",
+    "bar_push": "push",
+    "bar_pull": "pull",
+    "nozzle_pull_down": "pull",
+    "nozzle_swing_aside": "slide",
+    "switch_flip_up": "lift",
+    "switch_flip_down": "push_down",
+    "drawer_pull_open": "pull",
+    "drawer_push_closed": "push",
+    "door_pull_open": "pull",
+    "door_push_closed": "push",
+    "mixer_lift": "lift",
+    "mixer_push_down": "push_down",
+    "mixer_turn_left": "turn_cw",
+    "mixer_turn_right": "turn_ccw",
+    "spout_swing_left": "slide",
+    "spout_swing_right": "slide",
+    "sash_slide_left": "slide",
+    "sash_slide_right": "slide",
+    "sash_slide_up": "slide",
+    "handle_lift_object": "lift",
+}
 REVERSE = {
+    "drawer_pull_open": "drawer_push_closed",
+    "drawer_push_closed": "drawer_pull_open",
+    "door_pull_open": "door_push_closed",
+    "door_push_closed": "door_pull_open",
+    "mixer_lift": "mixer_push_down",
+    "mixer_push_down": "mixer_lift",
+    "mixer_turn_left": "mixer_turn_right",
+    "mixer_turn_right": "mixer_turn_left",
+    "spout_swing_left": "spout_swing_right",
+    "spout_swing_right": "spout_swing_left",
+    "sash_slide_left": "sash_slide_right",
+    "sash_slide_right": "sash_slide_left",
     "knob_rotate_cw": "knob_rotate_ccw",
     "knob_rotate_ccw": "knob_rotate_cw",
     "button_slide_up": "button_slide_down",
@@ -431,7 +506,176 @@ def _switch(part: PartModel, P: dict[str, float], to_up: bool) -> list[Key]:
     ]
 
 
+# ---- household keyframe builders (parameters: see dme.data.synthetic.household) ----------------------------
+
+
+def _vec(prm: dict[str, float], key: str) -> np.ndarray:
+    return np.array([prm[key + "x"], prm[key + "y"], prm[key + "z"]])
+
+
+def _steps(P: dict[str, float], extra: int = 2) -> np.ndarray:
+    return np.linspace(0, 1, int(P["arc_n"]) + extra + 1)[1:]
+
+
+def _grip_across(part: PartModel) -> np.ndarray:
+    """Finger-closing axis across a handle bar (part frame): a bar along x is closed on along y and vice versa."""
+    b = _vec(part.params, "b") if "bx" in part.params else np.array([1.0, 0, 0])
+    return np.cross(np.array([0.0, 0, 1]), b)
+
+
+def _drawer(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
+    """Pull: grasp the handle, draw the drawer out along +z to (about) its full travel; push: closed fingers on
+    the front above the handle, push it in along -z by its opening."""
+    prm = part.params
+    z = np.array([0.0, 0, 1])
+    g = _vec(prm, "g")
+    a = _approach(part, P)
+    if pull:
+        travel = (prm["travel_max"] - prm["open"]) * float(np.clip(P["stroke"] / 0.045, 0.6, 1.15))
+        R = _roll(tool(a, _grip_across(part)), P["roll"])
+        keys: list[Key] = [(OPEN, g - a * P["D"], R), (OPEN, g - a * 0.04, R), (OPEN, g, R), (CLOSED, g, R)]
+        for f in _steps(P):
+            keys.append((CLOSED, g + z * travel * f, R))
+        end = g + z * travel
+        return [*keys, (OPEN, end, R), (OPEN, end - a * P["retreat"], R)]
+    c = np.array([g[0], g[1] + prm["push_dy"], prm["face_z"]])
+    R = _roll(tool(a, np.array([1.0, 0, 0])), P["roll"])
+    keys = [(CLOSED, c - a * P["D"], R), (CLOSED, c - a * 0.03, R), (CLOSED, c, R)]
+    for f in _steps(P):
+        keys.append((CLOSED, c - z * prm["open"] * f, R))
+    end = c - z * prm["open"]
+    return [*keys, (CLOSED, end + z * P["retreat"], R)]
+
+
+def _door(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
+    """Swing a hinged door about its hinge line: pull it open by the handle (to ``theta``, 80–110°, at least
+    20° more than it stands), or push it shut (to 0) with closed fingers on its outer face near the free edge."""
+    prm = part.params
+    h, k = _vec(prm, "h"), _unit(_vec(prm, "k"))
+    a0 = prm["angle"]
+    Q0 = axis_angle(k, a0)
+    a = Q0 @ _approach(part, P)
+    if pull:
+        g = h + Q0 @ (_vec(prm, "g") - h)
+        R0 = _roll(tool(a, Q0 @ _grip_across(part)), P["roll"])
+        keys: list[Key] = [(OPEN, g - a * P["D"], R0), (OPEN, g - a * 0.04, R0), (OPEN, g, R0), (CLOSED, g, R0)]
+        target = float(np.clip(P["theta"], a0 + np.radians(20), np.radians(115)))
+        p, R = _arc(keys, CLOSED, g, R0, h, k, target - a0, int(P["arc_n"]) + 3)
+        return [*keys, (OPEN, p, R), (OPEN, p - R[:, 0] * P["retreat"], R)]
+    c = h + Q0 @ (_vec(prm, "c") - h)
+    R0 = _roll(tool(a, Q0 @ np.array([0.0, 1, 0])), P["roll"])
+    keys = [(CLOSED, c - a * P["D"], R0), (CLOSED, c - a * 0.03, R0), (CLOSED, c, R0)]
+    p, R = _arc(keys, CLOSED, c, R0, h, k, -a0, int(P["arc_n"]) + 3)
+    return [*keys, (CLOSED, p - R[:, 0] * P["retreat"], R)]
+
+
+def _mixer(part: PartModel, P: dict[str, float], how: str) -> list[Key]:
+    """A single-lever mixer on a top face, its lever pointing at the user: grasp the tip and lift it (about the
+    pivot's horizontal axis) or swing it left / right (about the face normal), or press the tip down."""
+    prm = part.params
+    z = np.array([0.0, 0, 1])
+    pv, tip = _vec(prm, "p"), _vec(prm, "l")
+    A = _unit(tip - pv)
+    if how == "down":
+        k = _unit(np.cross(A, -z))
+        a = _unit(-z - 0.25 * A)
+        R = _roll(tool(a, np.array([1.0, 0, 0])), P["roll"])
+        c = tip + z * prm["thick"]
+        keys: list[Key] = [(CLOSED, c - a * P["D"], R), (CLOSED, c - a * 0.03, R), (CLOSED, c, R)]
+        p, R = _arc(keys, CLOSED, c, R, pv, k, P["psi"] * 0.6, int(P["arc_n"]) + 1)
+        return [*keys, (CLOSED, p + z * P["retreat"], R)]
+    a = _unit(-A + 0.3 * np.sin(P["tilt"]) * z * -1)
+    R0 = _roll(tool(a, z), P["roll"])
+    keys = [(OPEN, tip - a * P["D"], R0), (OPEN, tip - a * 0.03, R0), (OPEN, tip, R0), (CLOSED, tip, R0)]
+    if how == "lift":
+        p, R = _arc(keys, CLOSED, tip, R0, pv, _unit(np.cross(A, z)), P["psi"] * 0.6, int(P["arc_n"]) + 1)
+    else:  # to the user's left is clockwise seen from above for a lever pointing at the user
+        sign = -1.0 if how == "left" else 1.0
+        p, R = _arc(keys, CLOSED, tip, R0, pv, z, sign * P["psi"] * 0.9, int(P["arc_n"]) + 2)
+    return [*keys, (OPEN, p, R), (OPEN, p - R[:, 0] * P["retreat"], R)]
+
+
+def _spout(part: PartModel, P: dict[str, float], sign: float) -> list[Key]:
+    """Grasp a swivel spout from above near its outlet and swing it about the upright column behind its root
+    (``sign`` -1: to the user's left)."""
+    prm = part.params
+    g = _vec(prm, "g")
+    up = _unit(-part.down)
+    pivot = np.array([0.0, 0, -prm["swing_r"]])
+    a = _unit(-up + 0.2 * np.array([0, 0, -1.0]))
+    R0 = _roll(tool(a, np.array([1.0, 0, 0])), P["roll"])
+    keys: list[Key] = [(OPEN, g - a * P["D"], R0), (OPEN, g - a * 0.03, R0), (OPEN, g, R0), (CLOSED, g, R0)]
+    p, R = _arc(keys, CLOSED, g, R0, pivot, up, sign * P["psi"] * 1.1, int(P["arc_n"]) + 2)
+    return [*keys, (OPEN, p, R), (OPEN, p + up * P["retreat"], R)]
+
+
+def _sash(part: PartModel, P: dict[str, float], direction: np.ndarray) -> list[Key]:
+    """Grasp a sash's (or sliding door's) handle and slide it in its plane along ``direction``."""
+    prm = part.params
+    g = _vec(prm, "g")
+    a = _approach(part, P)
+    R = _roll(tool(a, _grip_across(part)), P["roll"])
+    travel = prm["travel"] * float(np.clip(P["stroke"] / 0.045, 0.7, 1.2))
+    keys: list[Key] = [(OPEN, g - a * P["D"], R), (OPEN, g - a * 0.04, R), (OPEN, g, R), (CLOSED, g, R)]
+    for f in _steps(P):
+        keys.append((CLOSED, g + direction * travel * f, R))
+    end = g + direction * travel
+    return [*keys, (OPEN, end, R), (OPEN, end - a * P["retreat"], R)]
+
+
+def _lift_object(part: PartModel, P: dict[str, float]) -> list[Key]:
+    """Grasp a kettle's or pot's handle (or a lid knob) and lift the whole thing straight up, holding it."""
+    prm = part.params
+    g = _vec(prm, "g")
+    a = _approach(part, P)
+    R = _roll(tool(a, _grip_across(part)), P["roll"])
+    up = _unit(-part.down)
+    h = prm["lift"] * float(np.clip(P["hold_h"] / 0.095, 0.7, 1.3))
+    keys: list[Key] = [(OPEN, g - a * P["D"], R), (OPEN, g - a * 0.04, R), (OPEN, g, R), (CLOSED, g, R)]
+    for f in _steps(P):
+        keys.append((CLOSED, g + up * h * f, R))
+    return keys + [(CLOSED, g + up * h, R)] * int(P["hold_n"] - 1)
+
+
+def household_keyframes(part: PartModel, motion: str, P: dict[str, float]) -> list[Key]:
+    x, y = np.array([1.0, 0, 0]), np.array([0.0, 1, 0])
+    builders: dict[str, Callable[[], list[Key]]] = {
+        "drawer_pull_open": lambda: _drawer(part, P, True),
+        "drawer_push_closed": lambda: _drawer(part, P, False),
+        "door_pull_open": lambda: _door(part, P, True),
+        "door_push_closed": lambda: _door(part, P, False),
+        "mixer_lift": lambda: _mixer(part, P, "lift"),
+        "mixer_push_down": lambda: _mixer(part, P, "down"),
+        "mixer_turn_left": lambda: _mixer(part, P, "left"),
+        "mixer_turn_right": lambda: _mixer(part, P, "right"),
+        "spout_swing_left": lambda: _spout(part, P, -1.0),
+        "spout_swing_right": lambda: _spout(part, P, 1.0),
+        "sash_slide_left": lambda: _sash(part, P, -x),
+        "sash_slide_right": lambda: _sash(part, P, x),
+        "sash_slide_up": lambda: _sash(part, P, y),
+        "handle_lift_object": lambda: _lift_object(part, P),
+    }
+    return builders[motion]()
+
+
+HOUSEHOLD_NEEDS = {  # the part parameter each household motion needs
+    "drawer": "travel_max",
+    "door": "k" + "x",
+    "mixer": "lx",
+    "spout": "swing_r",
+    "sash": "travel",
+    "handle_lift_object": "lift",
+}
+
+
+def _household_feasible(part: PartModel, motion: str) -> bool:
+    key = HOUSEHOLD_NEEDS.get(motion) or HOUSEHOLD_NEEDS.get(motion.split("_")[0], "")
+    return key in part.params
+
+
 def keyframes(part: PartModel, motion: str, P: dict[str, float], rng: np.random.Generator | None = None) -> list[Key]:
+    if motion in HOUSEHOLD_MOTIONS:
+        return household_keyframes(part, motion, P)
     prm = part.params
     z = np.array([0.0, 0, 1])
     right = part.frame[:3, :3].T @ np.array([1.0, 0, 0])
@@ -477,6 +721,8 @@ def _needed_params(part: PartModel, motion: str) -> bool:
         "nozzle": ("length",),
         "switch": ("tip_y",),
     }
+    if motion in HOUSEHOLD_MOTIONS:
+        return _household_feasible(part, motion)
     fam = motion.split("_")[0]
     if motion == "lever_slide_down":
         return "out" in part.params
@@ -542,7 +788,8 @@ def crowd_trajectory(
         if m == motion:
             wrong = "other_motion"
     if wrong == "other_motion":
-        options = [x for x in MOTIONS if x != motion and _needed_params(part, x)]
+        pool = MOTIONS + (HOUSEHOLD_MOTIONS if part.params.get("household") else ())
+        options = [x for x in pool if x != motion and _needed_params(part, x)]
         m = options[int(rng.integers(len(options)))] if options else motion
     if wrong == "sloppy":
         scale = 3.0
