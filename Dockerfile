@@ -25,11 +25,12 @@ RUN set -e; \
     else pip install -q torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu; fi; \
     rm -rf /tmp/wheels
 
-# dependencies (cached while pyproject.toml is unchanged), then the code
+# dependencies with the service extra (cached while pyproject.toml is unchanged), then the code
 COPY pyproject.toml README.md ./
 COPY clients/pyproject.toml clients/README.md ./clients/
 # open3d → open3d-cpu (same module and API, no CUDA kernels: libOpen3D 768 MB → a fraction of it)
-RUN python -c "import re, tomllib; deps = tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']; \
+RUN python -c "import re, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; \
+deps = p['dependencies'] + p['optional-dependencies']['service']; \
 print('\n'.join(re.sub(r'^open3d(?![-\w])', 'open3d-cpu', d) for d in deps))" > /tmp/requirements.txt \
  && pip install -q -r /tmp/requirements.txt && rm /tmp/requirements.txt
 COPY dme ./dme

@@ -193,7 +193,7 @@ def agreement(checkpoint: str, spec: str, precisions: list[str]) -> None:
     """Print top-1 agreement with fp32, max |Δscore| and (numbered folds) test accuracy per precision."""
     import torch
 
-    from dme.data.dataset import load_dataset
+    from dme.data.loading import load_dataset
     from dme.model.checkpoint import load_checkpoint
     from dme.model.data import pair_inputs_for
     from dme.model.inputs import demo_encodings

@@ -17,12 +17,12 @@ import argparse
 
 import numpy as np
 
-from dme.cli import parse_method_spec
 from dme.data import load_dataset
 from dme.evaluation.baselines import BASELINES, make_baseline
 from dme.evaluation.decoding import decode
 from dme.evaluation.protocol import ProtocolConfig, dataset_dtw_matrix, make_splits
 from dme.model.method import make_method
+from dme.utils.cli_args import parse_method_spec
 
 DEFAULT_TEMPERATURES = (0.1, 0.25, 0.5, 1.0)
 

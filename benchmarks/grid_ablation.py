@@ -19,9 +19,9 @@ import sys
 
 import numpy as np
 
-from dme.cli import expand_methods, method_factory
 from dme.data import load_dataset
 from dme.data.dataset import Dataset
+from dme.evaluation.methods import expand_methods, method_factory
 from dme.evaluation.protocol import ProtocolConfig
 from dme.evaluation.report import markdown_table, write_report
 from dme.evaluation.run import evaluate

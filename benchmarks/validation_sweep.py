@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dme.cli import parse_method_spec
 from dme.data import load_dataset
 from dme.evaluation.protocol import ProtocolConfig, dataset_dtw_matrix, make_splits
 from dme.model.method import make_method
+from dme.utils.cli_args import parse_method_spec
 
 
 def main() -> None:

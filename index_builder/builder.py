@@ -24,7 +24,8 @@ import faiss
 import numpy as np
 from tqdm import tqdm
 
-from dme.data.dataset import Dataset, load_dataset
+from dme.data.dataset import Dataset
+from dme.data.loading import load_dataset
 from index_builder.artifact import (
     INDEX_FILE,
     MODEL_DIR,

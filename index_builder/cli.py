@@ -1,7 +1,8 @@
 """``dme build-index``: command-line entry of the index builder.
 
     dme build-index --checkpoint runs/ckpt --dataset synthetic --out artifacts/default
-    python -m index_builder --checkpoint runs/ckpt --dataset synthetic --out artifacts/default --index hnsw
+    dme-build-index --checkpoint runs/ckpt --dataset synthetic --out artifacts/default --index hnsw
+    python -m index_builder ...                  # the same
 
 Wire into another argparse CLI with ``add_parser(subparsers)`` (sets ``func`` to :func:`run`).
 """
@@ -13,7 +14,8 @@ import json
 import sys
 from collections.abc import Sequence
 
-from dme.cli import parse_key_values, progress_for_logs
+from dme.utils.cli_args import parse_key_values
+from dme.utils.progress import progress_for_logs
 from index_builder.artifact import ArtifactError
 from index_builder.faiss_index import IndexConfig
 
@@ -77,4 +79,4 @@ def build_index_main(argv: Sequence[str] | None = None) -> int:
     return run(parser.parse_args(argv))
 
 
-main = build_index_main  # the name dme/cli.py delegates to
+main = build_index_main  # the console script dme-build-index (pyproject.toml)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from dme.cli import parse_key_values
+from dme.utils.cli_args import parse_key_values
 
 
 def test_values_are_json_when_they_parse_and_strings_otherwise() -> None:

@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import pytest
 
-from dme.cli import expand_methods, main, method_factory, parse_method_spec
+from dme.cli import main
 from dme.evaluation.baselines import BASELINES
+from dme.evaluation.methods import expand_methods, method_factory
 from dme.evaluation.protocol import ProtocolConfig, make_splits
 from dme.evaluation.report import row_key
+from dme.utils.cli_args import parse_method_spec
 from tests.model.conftest import encoding_dtw, tiny_dataset
 
 

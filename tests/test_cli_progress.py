@@ -1,4 +1,4 @@
-"""Progress in logs (dme/cli.py ``progress_for_logs``): when stderr is not a terminal, tqdm bars become whole
+"""Progress in logs (dme/utils/progress.py ``progress_for_logs``): when stderr is not a terminal, tqdm bars become whole
 lines, at most one per interval plus each bar's final state; other stderr text passes through; every entry
 point installs it.
 
@@ -17,7 +17,8 @@ import pytest
 from tqdm import tqdm
 
 import dme.cli
-from dme.cli import LogProgress, progress_for_logs
+import dme.commands.external
+from dme.utils.progress import LogProgress, progress_for_logs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -74,9 +75,9 @@ def test_not_installed_on_a_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_real_bar_in_a_piped_process() -> None:
     code = (
         "import importlib.util, sys, time\n"
-        "from dme.cli import progress_for_logs\n"
+        "from dme.utils.progress import progress_for_logs\n"
         "progress_for_logs()\n"
-        "spec = importlib.util.find_spec('dme.cli')\n"  # a second copy of the module, as `python -m dme.cli` has
+        "spec = importlib.util.find_spec('dme.utils.progress')\n"  # a second copy, as `python -m` of a module has
         "twin = importlib.util.module_from_spec(spec); spec.loader.exec_module(twin)\n"
         "first = sys.stderr\n"
         "assert twin.progress_for_logs() and sys.stderr is first\n"
@@ -107,8 +108,11 @@ def test_every_entry_point_installs_it(monkeypatch: pytest.MonkeyPatch, entry: s
     monkeypatch.setattr(sys, "stderr", io.StringIO())
     monkeypatch.setattr(index_builder.cli, "run", lambda args: 0)
     monkeypatch.setattr(service.cli, "run", lambda args: 0)
+    execs: list[list[str]] = []
+    monkeypatch.setattr(dme.commands.external.os, "execv", lambda path, argv: execs.append(argv))
     if entry == "dme":
-        assert dme.cli.main(["serve"]) == 0
+        assert dme.cli.main(["serve", "--port", "1"]) == 0
+        assert execs == [[sys.executable, "-m", "service", "--port", "1"]]  # its own process: dme never imports it
     elif entry == "build-index":
         assert index_builder.cli.build_index_main(["--checkpoint", "c", "--out", "o"]) == 0
     else:

@@ -1,6 +1,7 @@
-"""Data model and datasets (see :mod:`dme.data.types` and :mod:`dme.data.dataset`)."""
+"""Data model and datasets (see :mod:`dme.data.types` and :mod:`dme.data.dataset`, :mod:`dme.data.loading`)."""
 
-from dme.data.dataset import DATASET_NAMES, Dataset, load_dataset
+from dme.data.dataset import Dataset
+from dme.data.loading import DATASET_NAMES, load_dataset
 from dme.data.types import (
     DataError,
     Demonstration,

@@ -1,9 +1,4 @@
-"""One interface over the three datasets: the real pack, the original Robobarista layout, the synthetic default.
-
-    from dme.data import load_dataset
-    ds = load_dataset("synthetic")                 # embedded default, no files needed
-    ds = load_dataset("robobarista-derived")       # ../shared/data/robobarista-derived (or path=...)
-    ds = load_dataset("robobarista", path="/data/robobarista_dataset/dataset")
+"""The :class:`Dataset` every loader returns (the loaders: :mod:`dme.data.loading`).
 
 A :class:`Dataset` is a plain container: objects with their fold, (part, instruction) pairs, crowd
 demonstrations (and expert ones where known), manuals and — for synthetic data — full scenes.
@@ -109,26 +104,3 @@ class Dataset:
             "manuals": len(self.manuals),
             "scenes": len(self.scenes),
         }
-
-
-DATASET_NAMES = ("synthetic", "robobarista-derived", "robobarista")
-
-
-def load_dataset(name: str, path: str | None = None, **options: object) -> Dataset:
-    """Load a dataset by name. ``path`` overrides the default location; ``options`` go to the loader
-    (for ``synthetic``: :class:`dme.data.synthetic.SyntheticConfig` fields such as ``seed`` or ``n_objects``)."""
-    if name == "synthetic":
-        from dme.data.synthetic import SyntheticConfig, generate
-
-        return generate(SyntheticConfig(**options))  # type: ignore[arg-type]
-    if name == "robobarista-derived":
-        from dme.data.robobarista_derived import load_robobarista_derived
-
-        return load_robobarista_derived(path, **options)  # type: ignore[arg-type]
-    if name == "robobarista":
-        from dme.data.robobarista_layout import load_robobarista_layout
-
-        if path is None:
-            raise DataError("dataset 'robobarista' needs --data-path pointing at robobarista_dataset/dataset")
-        return load_robobarista_layout(path, **options)  # type: ignore[arg-type]
-    raise DataError(f"unknown dataset {name!r}; choose one of {', '.join(DATASET_NAMES)}")

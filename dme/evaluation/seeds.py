@@ -6,15 +6,14 @@ the same. A row's spread over seeds says how much of a difference between rows o
 
     dme evaluate --dataset robobarista-derived --method dme --method dme-lmnn --seed 1 --out runs/seed1
     dme seeds runs/seed0 runs/seed1 runs/seed2 --out runs/seeds        # seeds.md, seeds.json, seeds.png
+
+The command is ``dme seeds`` (dme/commands/seeds.py); this module holds the rows, the table and the plot.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -116,38 +115,3 @@ def plot(rows: list[SeedRow], path: Path, title: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="dme seeds", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("runs", nargs="+", help="output directories of `dme evaluate` (one seed each)")
-    ap.add_argument("--out", required=True, help="directory for seeds.md, seeds.json and seeds.png")
-    ap.add_argument("--reference", default="dme", help="method the per-seed differences are taken against")
-    ap.add_argument(
-        "--skip",
-        action="append",
-        default=[],
-        metavar="RUN:METHOD",
-        help="leave METHOD of run directory RUN out (e.g. an older row that another run replaces)",
-    )
-    args = ap.parse_args(argv)
-    try:
-        results = [EvaluationResult.from_json(json.loads((Path(d) / "report.json").read_text())) for d in args.runs]
-        for spec in args.skip:
-            run, sep, method = spec.rpartition(":")
-            if not sep or run not in args.runs:
-                raise ValueError(f"--skip {spec!r}: expected RUN:METHOD with RUN one of the run directories")
-            results[args.runs.index(run)].methods.pop(method, None)
-        rows = seed_rows(results)
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"dme seeds: {exc}", file=sys.stderr)
-        return 2
-    text = markdown(rows, args.reference)
-    print(text)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "seeds.md").write_text(text)
-    (out / "seeds.json").write_text(json.dumps([asdict(r) for r in rows], indent=1))
-    target = " (target: medoid crowd demo)" if results[0].protocol.get("target") == "medoid" else ""
-    plot(rows, out / "seeds.png", f"Accuracy over seeds — {results[0].dataset['name']}{target}")
-    return 0

@@ -1,6 +1,7 @@
 """t-SNE of the shared embedding space h3 for one fold, like the paper's figure.
 
-    dme tsne --dataset synthetic --method dme --fold 1 --out runs/tsne-synthetic.png
+    from dme.evaluation.tsne import plot_tsne
+    plot_tsne(fitted_dme_method, split, "runs/tsne.png")      # the command: `dme tsne` (dme/commands/tsne.py)
 
 Test pairs (point cloud + language) are triangles, pool trajectories circles; both are coloured by motion
 type: the dataset's ground-truth motion label where it has one (synthetic), otherwise the gripper pattern of
@@ -9,8 +10,6 @@ the trajectory (for a pair: of its target demo) — the real pack has no part-ca
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -89,24 +88,3 @@ def plot_tsne(method: object, split: FoldSplit, path: str | Path, seed: int = 0)
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    from dme.cli import _add_dataset_args, dataset_from_args
-    from dme.evaluation.protocol import ProtocolConfig, make_splits
-    from dme.model.method import make_method
-
-    p = argparse.ArgumentParser(prog="dme tsne", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    _add_dataset_args(p)
-    p.add_argument("--method", default="dme", help="a DME variant (dme, dme-no-pretrain, dme-sda, dme-lmnn)")
-    p.add_argument("--fold", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="PNG path (default runs/tsne-DATASET-foldK.png)")
-    args = p.parse_args(argv)
-    ds = dataset_from_args(args)
-    split = make_splits(ds, ProtocolConfig(seed=args.seed, folds=(args.fold,)))[0]
-    method = make_method(args.method, seed=args.seed)
-    method.fit(split)
-    out = plot_tsne(method, split, args.out or f"runs/tsne-{ds.name}-fold{args.fold}.png", seed=args.seed)
-    print(f"wrote {out}", file=sys.stderr)
-    return 0

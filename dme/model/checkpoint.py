@@ -45,7 +45,7 @@ from dme.language import Vocabulary
 from dme.model.config import RunConfig
 from dme.model.inputs import Normalization, bag_of_words, raw_pc_feature, scene_context
 from dme.model.network import DMENetwork, parameter_count
-from dme.model.train import TrainedModel
+from dme.model.trained import TrainedModel
 
 FORMAT_VERSION = 1
 FILES = ("model.safetensors", "config.json", "vocab.json", "normalization.json", "meta.json")

@@ -25,7 +25,8 @@ from dme.evaluation.protocol import FoldSplit, ProtocolConfig, dataset_dtw_matri
 from dme.model.config import METHOD_VARIANTS, RunConfig, config_for_method
 from dme.model.data import pair_inputs_for
 from dme.model.inputs import demo_encodings
-from dme.model.train import TrainedModel, fit_dme
+from dme.model.train import fit_dme
+from dme.model.trained import TrainedModel
 
 METHOD_NAMES = (*METHOD_VARIANTS, "sung2015")  # each also with the suffix "+mbr"
 

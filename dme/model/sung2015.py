@@ -25,7 +25,8 @@ from dme.model.config import ModelConfig, RunConfig
 from dme.model.data import build_fold_data
 from dme.model.network import make_activation
 from dme.model.pretrain import train_autoencoder
-from dme.model.train import TrainedModel, run_fine_tuning, seed_everything
+from dme.model.train import run_fine_tuning, seed_everything
+from dme.model.trained import TrainedModel
 
 JOINT_1 = 125
 JOINT_2 = 25

@@ -1,9 +1,7 @@
-"""Training of DME on one fold: pre-training, then loss-augmented fine-tuning of all layers (method.md §3).
+"""Training of DME on one fold: pre-training, then loss-augmented fine-tuning of all layers (`docs/method.md` §3).
 
-    dme train --dataset robobarista-derived --fold 1 --out runs/dme-fold1
-    dme train --dataset synthetic --fold all --out artifacts/dme           # the deployable model
-    dme train --config artifacts/dme/config.json --out artifacts/dme-again  # reproduce a checkpoint
-    python -m dme.model.train --dataset robobarista-derived --fold 1 --method dme-lmnn --set train.t_s=5 --out ...
+    from dme.model.train import fit_dme
+    trained = fit_dme(split, RunConfig())     # a TrainedModel; the command is `dme train` (dme/commands/train.py)
 
 Fine-tuning: for each example (p_i, l_i, τ_i ∈ T_{i,S}) the most violating τ' ∈ T_{i,D} is searched over the whole
 pool at once (``scores + α·s·Δ`` masked to T_{i,D}), the hinge's margin is s·Δ with s = ``train.delta_scale``
@@ -14,13 +12,9 @@ after ``patience`` evaluations without improvement. ``train.pair_balanced`` weig
 
 from __future__ import annotations
 
-import argparse
 import copy
-import json
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Any
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -28,28 +22,14 @@ from tqdm import tqdm
 
 from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE, decode
 from dme.evaluation.protocol import FoldSplit
-from dme.language import Vocabulary
 from dme.model.config import RunConfig, TrainConfig
 from dme.model.data import FoldData, build_fold_data
-from dme.model.inputs import Normalization
 from dme.model.losses import margin_hinge
 from dme.model.network import DMENetwork
 from dme.model.pretrain import _adadelta, _batches, pretrain
+from dme.model.trained import TrainedModel
 
 ACCURACY_THRESHOLD = 10.0
-
-
-@dataclass
-class TrainedModel:
-    """A trained network with everything needed to build its inputs."""
-
-    network: torch.nn.Module
-    vocab: Vocabulary
-    norm: Normalization
-    config: RunConfig
-    history: list[dict[str, float]] = field(default_factory=list)
-    best: dict[str, float] = field(default_factory=dict)
-    seconds: float = 0.0
 
 
 def seed_everything(seed: int, threads: int) -> torch.Generator:
@@ -170,76 +150,3 @@ def fit_dme(split: FoldSplit, config: RunConfig) -> TrainedModel:
     pretrain(net, data, cfg, gen)
     history, best = fine_tune(net, data, cfg, gen)
     return TrainedModel(net, data.vocab, data.norm, config, history, best, time.perf_counter() - t0)
-
-
-# ---- the `dme train` command ---------------------------------------------------------------------------------
-
-
-def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``dme train`` (the CLI may call this to build its sub-parser)."""
-    parser.add_argument("--dataset", default=None, help="synthetic | robobarista-derived | robobarista")
-    parser.add_argument("--data-path", default=None)
-    parser.add_argument("--fold", default=None, help="a fold number, or 'all' for the deployable model")
-    parser.add_argument(
-        "--method", default=None, help="dme | dme-no-pretrain | dme-sda | dme-lmnn | dme-no-multiseg | sung2015 (+mbr)"
-    )
-    parser.add_argument("--config", default=None, help="a config.json (e.g. a checkpoint's) to start from")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="e.g. train.t_s=5")
-    parser.add_argument("--seed", type=int, default=None)
-    parser.add_argument("--out", required=True, help="checkpoint directory to write")
-    parser.add_argument("--no-progress", action="store_true")
-
-
-def config_from_args(args: argparse.Namespace) -> RunConfig:
-    from dme.model.config import config_for_method
-
-    path = getattr(args, "config", None)
-    base = RunConfig.from_json(Path(path).read_text()) if path else RunConfig()
-    over: dict[str, Any] = {}
-    if getattr(args, "dataset", None):
-        over["dataset"] = args.dataset
-    if getattr(args, "data_path", None):
-        over["data_path"] = args.data_path
-    fold = getattr(args, "fold", None)
-    if fold is not None:
-        over["fold"] = "all" if str(fold) == "all" else int(fold)
-    if getattr(args, "seed", None) is not None:
-        over["train.seed"] = args.seed
-    if getattr(args, "no_progress", False):
-        over["train.progress"] = False
-    from dme.cli import parse_key_values
-
-    over.update(parse_key_values(getattr(args, "set", []) or [], "--set"))
-    method = getattr(args, "method", None)
-    if method:
-        return config_for_method(method, base, **over)
-    return base.override(**over) if over else base
-
-
-def train_cli(args: argparse.Namespace) -> int:
-    """``dme train``: train on a fold's training side (or every object with ``--fold all``), write a checkpoint."""
-    from dme.data import load_dataset
-    from dme.model.checkpoint import save_checkpoint
-    from dme.model.method import fit_split, split_for_training
-
-    config = config_from_args(args)
-    ds = load_dataset(config.dataset, config.data_path, **config.dataset_options)
-    split = split_for_training(ds, config.fold, seed=config.train.seed)
-    trained = fit_split(split, config)
-    metrics = {**trained.best, "train_seconds": trained.seconds}
-    path = save_checkpoint(args.out, trained, dataset=ds, fold=config.fold, metrics=metrics)
-    print(json.dumps({"checkpoint": str(path), **metrics}, indent=1))
-    return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``dme train`` entry point (the CLI delegates its remaining argv here)."""
-    parser = argparse.ArgumentParser(
-        prog="dme train", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
-    )
-    add_train_arguments(parser)
-    return train_cli(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

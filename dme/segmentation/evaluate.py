@@ -36,7 +36,6 @@ from dme.data.dataset import Dataset
 from dme.data.types import Pair, Part, Trajectory
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.ranking import (
-    PAPER_RANKING,
     RankingConfig,
     build_segment_database,
     candidate_features,
@@ -45,6 +44,7 @@ from dme.segmentation.ranking import (
     score_candidates,
 )
 from dme.segmentation.scenes import SceneSegmentation, part_index, segment_scenes
+from dme.segmentation.tuning import tune_ranking_config
 
 PAPER_ROBOT = {"segmentation": 83.3, "inference": 91.1, "execution": 86.4}
 DTW_MT_THRESHOLD = 10.0
@@ -69,7 +69,8 @@ def _split_rows(
 ) -> list[dict[str, Any]]:
     train = [o for o in ds.objects if o not in held_out]
     rng = np.random.default_rng(seed)
-    db = build_segment_database(ds, train, rank_config, segmentations=segs, progress=progress, tune=tune)
+    tuner = tune_ranking_config if tune else None
+    db = build_segment_database(ds, train, rank_config, segmentations=segs, progress=progress, tune=tuner)
     if configs_out is not None:
         configs_out.append(asdict(db.config))
     rows: list[dict[str, Any]] = []
@@ -345,57 +346,3 @@ def fold_predictors(ds: Dataset, folds: Sequence[int], seed: int = 0, method: st
         predict = model_predictor(loaded, ds, split.train_objects)
         by_object.update(dict.fromkeys(split.test_objects, predict))
     return lambda pair, part, indices: by_object[pair.object_id](pair, part, indices)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``dme evaluate-segmentation``: Table II on the synthetic scenes, 5-fold by object.
-
-    dme evaluate-segmentation                                  # segmentation + ranking success
-    dme evaluate-segmentation --pointing-sigma 0.03            # with the simulated pointed 3D point
-    dme evaluate-segmentation --paper-ranking                  # the paper's ψ (no spatial words, previous constants)
-    dme evaluate-segmentation --no-tune                        # our ψ with the fixed RankingConfig defaults
-    dme evaluate-segmentation --end-to-end --fold 1            # + trajectory accuracy (trains a DME model per fold)
-    dme evaluate-segmentation --end-to-end --method dme-no-multiseg --out runs/seg-no-multiseg.json
-    """
-    import argparse
-    import json
-    import sys
-
-    from dme.cli import _add_dataset_args, dataset_from_args
-
-    p = argparse.ArgumentParser(
-        prog="dme evaluate-segmentation", description=main.__doc__, formatter_class=argparse.RawTextHelpFormatter
-    )
-    _add_dataset_args(p)
-    p.add_argument("--fold", type=int, action="append", help="only these folds (repeatable; default all)")
-    p.add_argument("--pointing-sigma", type=float, default=None, help="simulate pointing for identical parts (m)")
-    p.add_argument("--end-to-end", action="store_true", help="also trajectory accuracy with a DME model per fold")
-    p.add_argument("--method", default="dme", help="the model of --end-to-end: dme (default), dme-no-multiseg, ...")
-    p.add_argument("--paper-ranking", action="store_true", help="rank with the paper's ψ (PAPER_RANKING), not ours")
-    p.add_argument("--no-tune", action="store_true", help="fixed ranking constants (default: tuned per split)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="JSON report path (default runs/segmentation-DATASET.json)")
-    args = p.parse_args(argv)
-    ds = dataset_from_args(args)
-    if not ds.scenes:
-        print(f"dataset {ds.name!r} has no labelled scenes; Table II needs the synthetic set", file=sys.stderr)
-        return 2
-    folds = args.fold or ds.fold_numbers
-    predict = fold_predictors(ds, folds, args.seed, args.method) if args.end_to_end else None
-    rcfg = PAPER_RANKING if args.paper_ranking else None
-    report = segmentation_report(
-        ds,
-        folds=folds,
-        predict=predict,
-        pointing_sigma=args.pointing_sigma,
-        rank_config=rcfg,
-        tune=not (args.no_tune or args.paper_ranking),
-    )
-    print(report_markdown(report))
-    print()
-    print(ablation_markdown(report))
-    out = Path(args.out or f"runs/segmentation-{ds.name}.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1, default=str))
-    print(f"wrote {out}", file=sys.stderr)
-    return 0

@@ -28,9 +28,9 @@ multiplier, are ours (below).
   pointed point is given (it says where more precisely; ordering the overlapping candidates of the pointed part by
   position only picks sub-segments; with simulated pointing, ranking given segmentation was 74.7 % with the words on
   every pair and 76.9 % without any), s = 1.
-* the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=True)`` chooses
-  them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like k_p = k_l = 5,
-  β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
+* the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
+  chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
+  k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
 
 Grids: the full 100³ grid of the paper (``dme.grids.full_grid`` of the part alone, no context cells: candidates
 and training segments are compared on their own shape), averaged over 2×2×2 blocks to 50³ (0.5 cm) — the grid is
@@ -46,9 +46,10 @@ from __future__ import annotations
 
 import json
 import zlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import ndimage, sparse
@@ -703,7 +704,7 @@ def build_segment_database(
     include_matched_candidates: bool = True,
     seed: int = 0,
     progress: bool = True,
-    tune: bool = False,
+    tune: Callable[..., tuple[RankingConfig, Any]] | None = None,
 ) -> SegmentDatabase:
     """The ranking database from the training ``objects`` of ``ds``.
 
@@ -711,8 +712,9 @@ def build_segment_database(
     ``include_matched_candidates`` also each part's best candidate (IoU ≥ ``positive_iou``, in its own frame, with
     the same instructions — the multiple-segmentations idea applied to ranking); up to ``max_negatives_per_scene``
     candidates per training scene that overlap no part (IoU < ``negative_iou``) as non-manipulable segments. The
-    feature weights are fitted on all candidates of the training scenes. ``tune``: choose the ranking constants by
-    leave-objects-out on these training objects (:func:`dme.segmentation.tuning.tune_ranking_config`).
+    feature weights are fitted on all candidates of the training scenes. ``tune``: a tuner that chooses the ranking
+    constants by leave-objects-out on these training objects, e.g. :func:`dme.segmentation.tuning.tune_ranking_config`
+    (passed in: tuning imports this module).
     """
     cfg = config or RankingConfig()
     objs = sorted(set(objects))
@@ -721,10 +723,8 @@ def build_segment_database(
         ds, objs, cfg, segs, max_negatives_per_scene=max_negatives_per_scene,
         include_matched_candidates=include_matched_candidates, seed=seed, progress=progress,
     )  # fmt: skip
-    if tune:
-        from dme.segmentation.tuning import tune_ranking_config
-
-        cfg, _ = tune_ranking_config(ds, objs, segs, cfg, training_segments=ts, progress=progress)
+    if tune is not None:
+        cfg, _ = tune(ds, objs, segs, cfg, training_segments=ts, progress=progress)
     return database_from_training_segments(ts, cfg)
 
 

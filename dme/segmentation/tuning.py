@@ -3,7 +3,7 @@
     from dme.segmentation.tuning import tune_ranking_config
     cfg, info = tune_ranking_config(ds, train_objects, segmentations)   # segmentations: segment_scenes(...)
     db = build_segment_database(ds, train_objects, cfg, segmentations=segmentations)
-    # or in one go: build_segment_database(..., tune=True)
+    # or in one go: build_segment_database(..., tune=tune_ranking_config)
 
 The paper does not give k_p, k_l, β or the feature weighting. Here they are chosen where the database is built,
 from its own training objects: the objects are split into groups (the dataset's folds restricted to them when that

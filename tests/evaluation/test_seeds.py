@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dme.cli import main as dme_main
 from dme.evaluation.run import EvaluationResult, FoldResult, MethodResult
-from dme.evaluation.seeds import main, markdown, paired_seed_difference, seed_rows
+from dme.evaluation.seeds import markdown, paired_seed_difference, seed_rows
 
 
 def _run(seed: int, accs: dict[str, list[float]], content_hash: str = "h") -> EvaluationResult:
@@ -57,7 +58,7 @@ def test_cli_writes_table_json_and_plot(tmp_path: Path) -> None:
         d.mkdir()
         (d / "report.json").write_text(json.dumps(_run(seed, accs).to_json()))
         dirs.append(str(d))
-    assert main([*dirs, "--out", str(tmp_path / "out")]) == 0
+    assert dme_main(["seeds", *dirs, "--out", str(tmp_path / "out")]) == 0
     assert "65.0 ± 14.1" in (tmp_path / "out" / "seeds.md").read_text()
     assert json.loads((tmp_path / "out" / "seeds.json").read_text())[0]["accuracy"] == [55.0, 75.0]
     assert (tmp_path / "out" / "seeds.png").stat().st_size > 1000
@@ -67,9 +68,9 @@ def test_cli_says_what_is_wrong_instead_of_a_traceback(tmp_path: Path, capsys: p
     d = tmp_path / "seed0"
     d.mkdir()
     (d / "report.json").write_text(json.dumps(_run(0, {"dme": [50.0]}).to_json()))
-    assert main([str(d), str(d), "--out", str(tmp_path / "out")]) == 2
+    assert dme_main(["seeds", str(d), str(d), "--out", str(tmp_path / "out")]) == 2
     assert "seed 0 appears in two runs" in capsys.readouterr().err
-    assert main([str(tmp_path / "missing"), "--out", str(tmp_path / "out")]) == 2
+    assert dme_main(["seeds", str(tmp_path / "missing"), "--out", str(tmp_path / "out")]) == 2
 
 
 def test_skip_leaves_a_replaced_row_out(tmp_path: Path) -> None:
@@ -79,8 +80,8 @@ def test_skip_leaves_a_replaced_row_out(tmp_path: Path) -> None:
         d.mkdir()
         (d / "report.json").write_text(json.dumps(_run(0, accs).to_json()))
         dirs.append(str(d))
-    assert main([*dirs, "--out", str(tmp_path / "o1")]) == 2  # dme twice at seed 0
-    assert main([*dirs, "--skip", f"{dirs[0]}:dme", "--out", str(tmp_path / "o2")]) == 0
+    assert dme_main(["seeds", *dirs, "--out", str(tmp_path / "o1")]) == 2  # dme twice at seed 0
+    assert dme_main(["seeds", *dirs, "--skip", f"{dirs[0]}:dme", "--out", str(tmp_path / "o2")]) == 0
     rows = {r["method"]: r for r in json.loads((tmp_path / "o2" / "seeds.json").read_text())}
     assert rows["dme"]["accuracy"] == [60.0] and rows["lang-nn"]["accuracy"] == [40.0]
 

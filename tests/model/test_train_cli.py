@@ -10,8 +10,8 @@ from safetensors.numpy import load_file
 
 import dme.data
 import dme.model.method
+from dme.cli import main as dme_main
 from dme.evaluation.protocol import FoldSplit
-from dme.model.train import main
 
 
 def test_train_writes_a_reproducible_checkpoint(
@@ -22,12 +22,12 @@ def test_train_writes_a_reproducible_checkpoint(
     monkeypatch.setattr(dme.model.method, "dataset_dtw_matrix", lambda d: dtw)
     args = ["--dataset", "synthetic", "--fold", "2", "--method", "dme-lmnn", "--no-progress"]
     args += ["--set", "train.max_epochs=2", "--set", "train.sda_epochs=1", "--set", "train.embed_pretrain_epochs=1"]
-    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert dme_main(["train", *args, "--out", str(tmp_path / "a")]) == 0
     cfg = json.loads((tmp_path / "a" / "config.json").read_text())
     assert cfg["fold"] == 2 and cfg["method"] == "dme-lmnn" and cfg["train"]["margin"] == "constant"
     assert cfg["train"]["max_epochs"] == 2 and cfg["model"]["lang_dim"] > 1
-    assert main(["--config", str(tmp_path / "a" / "config.json"), "--out", str(tmp_path / "b")]) == 0
+    assert dme_main(["train", "--config", str(tmp_path / "a" / "config.json"), "--out", str(tmp_path / "b")]) == 0
     wa, wb = load_file(str(tmp_path / "a" / "model.safetensors")), load_file(str(tmp_path / "b" / "model.safetensors"))
     assert wa.keys() == wb.keys() and all((wa[k] == wb[k]).all() for k in wa)
-    assert main([*args, "--fold", "all", "--out", str(tmp_path / "c")]) == 0
+    assert dme_main(["train", *args, "--fold", "all", "--out", str(tmp_path / "c")]) == 0
     assert json.loads((tmp_path / "c" / "meta.json").read_text())["fold"] == "all"

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from checks import ADMIN_KEY, library_ids_complete
 
-from dme.data.dataset import load_dataset
+from dme.data.loading import load_dataset
 from index_builder.artifact import TEMP_NAME, ArtifactError, verify_artifact
 from index_builder.testing import LINEAR_LOADER, LinearModel
 from service.testing import REPO, serve_in_subprocess

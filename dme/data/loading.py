@@ -1,0 +1,37 @@
+"""One interface over the three datasets: the real pack, the original Robobarista layout, the synthetic default.
+
+    from dme.data import load_dataset
+    ds = load_dataset("synthetic")                 # embedded default, no files needed
+    ds = load_dataset("robobarista-derived")       # ../shared/data/robobarista-derived (or path=...)
+    ds = load_dataset("robobarista", path="/data/robobarista_dataset/dataset")
+
+Each loader imports :class:`~dme.data.dataset.Dataset`; this module imports the loaders (lazily: the synthetic
+generator and the file loaders load only when asked for).
+"""
+
+from __future__ import annotations
+
+from dme.data.dataset import Dataset
+from dme.data.types import DataError
+
+DATASET_NAMES = ("synthetic", "robobarista-derived", "robobarista")
+
+
+def load_dataset(name: str, path: str | None = None, **options: object) -> Dataset:
+    """Load a dataset by name. ``path`` overrides the default location; ``options`` go to the loader
+    (for ``synthetic``: :class:`dme.data.synthetic.SyntheticConfig` fields such as ``seed`` or ``n_objects``)."""
+    if name == "synthetic":
+        from dme.data.synthetic import SyntheticConfig, generate
+
+        return generate(SyntheticConfig(**options))  # type: ignore[arg-type]
+    if name == "robobarista-derived":
+        from dme.data.robobarista_derived import load_robobarista_derived
+
+        return load_robobarista_derived(path, **options)  # type: ignore[arg-type]
+    if name == "robobarista":
+        from dme.data.robobarista_layout import load_robobarista_layout
+
+        if path is None:
+            raise DataError("dataset 'robobarista' needs --data-path pointing at robobarista_dataset/dataset")
+        return load_robobarista_layout(path, **options)  # type: ignore[arg-type]
+    raise DataError(f"unknown dataset {name!r}; choose one of {', '.join(DATASET_NAMES)}")
