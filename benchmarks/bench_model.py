@@ -1,6 +1,6 @@
 """Per-query inference time, DME vs the Sung et al. 2015-style model: ``python benchmarks/bench_model.py``.
 
-Like the paper's measurement (method.md §6): a pool of 962 trajectories, inputs prepared beforehand,
+Like the paper's measurement (docs/method.md §6): a pool of 962 trajectories, inputs prepared beforehand,
 untrained networks of the paper's sizes (D_p = 2000, |V| = 231), one query at a time, single thread.
 DME embeds the query (Φ_PL) and takes the argmax of the dot products with the pre-embedded pool; sung2015 scores
 every (query, τ) combination with :func:`dme.model.sung2015.score_all`.

@@ -1,4 +1,4 @@
-"""DTW-MT, the trajectory distance of Robobarista and DME (method.md §1): the loss Δ and the evaluation metric.
+"""DTW-MT, the trajectory distance of Robobarista and DME (docs/method.md §1): the loss Δ and the evaluation metric.
 
 Per-waypoint cost ``c(a,b) = w(a)·w(b)·(d_T/α_T + d_R/α_R)·(1 + β·[g_a ≠ g_b])`` with ``w(x) = exp(−γ‖p_x‖)``,
 ``d_R = 2·arccos(min(1, |⟨q̂_a, q̂_b⟩|))``; plain DTW (steps diagonal/up/left, no window, standard recursion on

@@ -1,4 +1,4 @@
-"""Occupancy grids of a part point cloud (method.md §3 "Occupancy grid").
+"""Occupancy grids of a part point cloud (docs/method.md §3 "Occupancy grid").
 
 * :func:`full_grid` — 100³ cells of 0.25 cm over the 25 cm cube ``[−0.125, 0.125)³`` of the part frame: point
   counts, each count spread to its neighbours with ``exp(−d/λ)`` (a separable kernel, ``d`` the L1 offset in cells,
@@ -9,7 +9,7 @@
 * :func:`coarse_grid` — the real pack's 10³ layout (2.5 cm cells; ``grid[i, j, k]`` is the cell
   ``x ∈ [−0.125 + 0.025 i, −0.1 + 0.025 i)``), the 10³ block average of :func:`full_grid`.
 * :func:`compact_grids` — the network's 2000-d point-cloud input: the 10³ block average of the full cube (2.5 cm)
-  and the 4³ block average of the central 40³ cells (1 cm), method.md §3's guess. Computed sparsely (only the
+  and the 4³ block average of the central 40³ cells (1 cm), docs/method.md §3's guess. Computed sparsely (only the
   part's neighbourhood, its context cells and the ray-traced cells; a numba kernel for the rays), bit-identical to
   :func:`compact_grids_reference`, the block averages of the dense :func:`full_grid` (kept for the tests). The
   per-cell ray test reproduces numpy's float32 ``rel @ basis`` as OpenBLAS's sgemm computes it (fused

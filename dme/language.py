@@ -1,4 +1,4 @@
-"""Bag-of-words language representation (method.md §3 "Language").
+"""Bag-of-words language representation (docs/method.md §3 "Language").
 
 Tokenisation follows the Keras ``Tokenizer`` the real pack was built with: lower-case, the characters
 ``!"#$%&()*+,-./:;<=>?@[\\]^_`{|}~``, tab and newline become spaces, apostrophes are kept, split on spaces.

@@ -1,4 +1,4 @@
-"""Trajectory processing of the Robobarista tool (method.md §2): gripper-change insertion, interpolation,
+"""Trajectory processing of the Robobarista tool (docs/method.md §2): gripper-change insertion, interpolation,
 15-waypoint normalisation, the 150-d encoding and rigid transforms part frame ↔ scene frame.
 
 The semantics follow the dataset's own tool (``trajectory.py``/``wp_interpolation.py``) as described in the

@@ -1,4 +1,4 @@
-"""FAISS inner-product indexes over trajectory embeddings (sim(a, b) = a·b, method.md §3).
+"""FAISS inner-product indexes over trajectory embeddings (sim(a, b) = a·b, docs/method.md §3).
 
 * ``flat`` (default) — ``IndexIDMap(IndexFlatIP)``: exact, no training, stable ids.
 * ``ivf`` — ``IndexIVFFlat`` with ``nlist`` lists, searched with ``nprobe``; needs training.

@@ -5,7 +5,7 @@
     dme train --config artifacts/dme/config.json --out artifacts/dme-again  # reproduce a checkpoint
     dme train --dataset robobarista-derived --fold 1 --method dme-lmnn --set train.t_s=5 --out runs/lmnn-fold1
 
-Training itself: :func:`dme.model.train.fit_dme` (``docs/method.md`` §3).
+Training itself: :func:`dme.model.train.fit_dme` (docs/method.md §3).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Loader for the ORIGINAL Robobarista on-disk layout (``robobarista_dataset/dataset``, method.md §4).
+"""Loader for the ORIGINAL Robobarista on-disk layout (``robobarista_dataset/dataset``, docs/method.md §4).
 
     from dme.data import load_dataset
     ds = load_dataset("robobarista", path="/data/robobarista_dataset/dataset")

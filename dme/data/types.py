@@ -3,7 +3,7 @@
 Everything is validated on construction; an invalid value raises :class:`DataError` naming the field,
 e.g. ``DataError("waypoint[3].orientation: quaternion norm 0.8 is not 1 (xyzw unit quaternion expected)")``.
 
-Conventions (method.md §2):
+Conventions (docs/method.md §2):
 * positions in metres, orientations unit quaternions in **xyzw** order;
 * trajectories and part point clouds live in the **part frame**; ``Part.frame`` is the 4×4 transform
   ``T_scene_part`` that maps part-frame coordinates into the scene (sensor) frame;

@@ -12,7 +12,7 @@ import numpy as np
 from dme.evaluation.paired import default_comparisons, markdown_section
 from dme.evaluation.run import ACCURACY_THRESHOLD, CURVE_THRESHOLDS, EvaluationResult
 
-# Table I of the paper (method.md §6): (per manual, per instruction, accuracy %) as (mean, std).
+# Table I of the paper (docs/method.md §6): (per manual, per instruction, accuracy %) as (mean, std).
 PAPER_TABLE_I: dict[str, tuple[str, tuple[float, float] | None, tuple[float, float], tuple[float, float]]] = {
     "chance": ("chance", (28.0, 0.8), (27.8, 0.6), (11.2, 1.0)),
     "sung2015": ("Sung et al. [ISRR]", (13.0, 1.3), (12.2, 1.1), (60.0, 5.1)),

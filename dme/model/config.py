@@ -29,7 +29,7 @@ PC_FEATURES = ("auto", "coarse", "compact")  # auto: compact (2000-d) when every
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """Layer sizes of method.md §3. ``pc_dim``/``lang_dim`` are set from the data at fit time."""
+    """Layer sizes of docs/method.md §3. ``pc_dim``/``lang_dim`` are set from the data at fit time."""
 
     pc_dim: int = 2000  # D_p: 2000 (two 10³ grids) or 1000 (the real pack's single 10³ grid)
     lang_dim: int = 231  # |V|: the training-fold vocabulary size, <unk> included
@@ -55,7 +55,7 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Training of method.md §3: relevant/irrelevant sets, loss-augmented hinge, AdaDelta, early stopping."""
+    """Training of docs/method.md §3: relevant/irrelevant sets, loss-augmented hinge, AdaDelta, early stopping."""
 
     seed: int = 0
     t_s: float = 10.0  # relevant: Δ(τ*, τ) < t_S
@@ -71,7 +71,7 @@ class TrainConfig:
     pc_norm: str = "max"  # point-cloud input scaling: max | l2 | l2-center (dme.model.inputs.Normalization)
     use_scene: bool = True  # context cells / ray fill from the dataset's scenes when it has them
     traj_standardize: bool = True  # z-score the 150-d trajectory inputs (constants in normalization.json)
-    # a second segmentation of each training part and every candidate in SDA pre-training (method.md §3); "auto":
+    # a second segmentation of each training part and every candidate in SDA pre-training (docs/method.md §3); "auto":
     # on when the dataset has labelled scenes (synthetic), off without (the real pack: the paper's "w/o Mult. Seg.")
     multiple_segmentations: bool | str = "auto"
     batch_size: int = 128

@@ -4,7 +4,7 @@ For each training pair i: τ*_i = the medoid of its crowd demos (``FoldSplit.med
 T_{i,S} = {τ ∈ pool : Δ(τ*_i, τ) < t_S}, T_{i,D} = {τ ∈ pool : Δ(τ*_i, τ) > t_D}. The training examples are
 every (i, τ ∈ T_{i,S}).
 
-Multiple segmentations (``train.multiple_segmentations``; method.md §3, :mod:`dme.segmentation.multiple`): when on,
+Multiple segmentations (``train.multiple_segmentations``; docs/method.md §3, :mod:`dme.segmentation.multiple`): when on,
 each training pair whose part has a matching scene candidate (IoU ≥ 0.5) gets a second pair — the candidate's
 points in the candidate's frame, the same instruction, its crowd demos re-expressed in that frame — appended after
 the original pairs; those re-expressed demos are appended to the training pool (so they take part in T_S, T_D and

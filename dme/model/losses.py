@@ -1,4 +1,4 @@
-"""The max-margin objective of method.md §3: the most-violating search and the hinge.
+"""The max-margin objective of docs/method.md §3: the most-violating search and the hinge.
 
 For an anchor (p_i, l_i) with a relevant τ_i and candidate set T_{i,D}:
     τ'_i = argmax_{τ ∈ T_{i,D}} [ sim(anchor, τ) + α·Δ(τ_i, τ) ]                      (loss augmentation)

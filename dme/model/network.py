@@ -1,4 +1,4 @@
-"""The DME network (method.md §3): two branches into one 25-d space, compared by a dot product.
+"""The DME network (docs/method.md §3): two branches into one 25-d space, compared by a dot product.
 
     point cloud p (D_p) → 250 ─→ 125 ─┐
                                       + → h2,pl (125) → h3 (25) = Φ_PL(p, l)

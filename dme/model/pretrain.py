@@ -1,4 +1,4 @@
-"""Pre-training of the layers below h3 (method.md §3).
+"""Pre-training of the layers below h3 (docs/method.md §3).
 
 1. :func:`pretrain_sda_first_layers` — the first layer of each branch (point cloud, language, trajectory) as a
    sparse denoising auto-encoder: masking noise, an L1 penalty on the hidden code, a linear decoder, MSE.

@@ -1,4 +1,4 @@
-"""The Sung et al. (ISRR 2015)-style prior model (method.md §5 "Sung et al."): one network that scores a joint
+"""The Sung et al. (ISRR 2015)-style prior model (docs/method.md §5 "Sung et al."): one network that scores a joint
 (point cloud, language, trajectory) input; inference scores every pool trajectory for every query.
 
     p (D_p) → 250 ┐

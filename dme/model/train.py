@@ -1,4 +1,4 @@
-"""Training of DME on one fold: pre-training, then loss-augmented fine-tuning of all layers (`docs/method.md` §3).
+"""Training of DME on one fold: pre-training, then loss-augmented fine-tuning of all layers (docs/method.md §3).
 
     from dme.model.train import fit_dme
     trained = fit_dme(split, RunConfig())     # a TrainedModel; the command is `dme train` (dme/commands/train.py)

@@ -1,4 +1,4 @@
-"""From a raw scene to the right part (method.md §3 "Multiple segmentations", "Segment ranking").
+"""From a raw scene to the right part (docs/method.md §3 "Multiple segmentations", "Segment ranking").
 
 * :mod:`.io` — point-cloud IO (PLY/PCD/XYZ/npy/raw) and validation with user-facing errors (no Open3D import);
 * :mod:`.candidates` — Difference-of-Normals over-segmentation into part candidates (Open3D);

@@ -1,4 +1,5 @@
-"""Part candidates from a raw scene: Difference-of-Normals over-segmentation (method.md §3 "Multiple segmentations").
+"""Part candidates from a raw scene: Difference-of-Normals over-segmentation (docs/method.md §3, "Multiple
+segmentations").
 
     from dme.segmentation.candidates import SegmentationConfig, generate_candidates
     result = generate_candidates(scene.points, sensor_origin=scene.sensor_origin)

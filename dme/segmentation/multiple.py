@@ -1,4 +1,4 @@
-"""Multiple segmentations for training (method.md §3 "Multiple segmentations", the "w/o Mult. Seg." ablation row).
+"""Multiple segmentations for training (docs/method.md §3 "Multiple segmentations", the "w/o Mult. Seg." ablation row).
 
     from dme.segmentation.multiple import multiple_segmentations, with_multiple_segmentations
     ms = multiple_segmentations(ds, training_objects)

@@ -1,4 +1,4 @@
-"""Segment ranking (method.md §3 "Segment ranking"): which candidate is the part an instruction is about.
+"""Segment ranking (docs/method.md §3 "Segment ranking"): which candidate is the part an instruction is about.
 
     from dme.segmentation.ranking import SegmentDatabase, build_segment_database, rank_candidates
     db = build_segment_database(ds, training_objects)          # once, offline (index builder)

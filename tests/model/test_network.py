@@ -1,4 +1,4 @@
-"""The network of method.md §3: sizes, the paper's parameter count, the dot-product similarity."""
+"""The network of docs/method.md §3: sizes, the paper's parameter count, the dot-product similarity."""
 
 from __future__ import annotations
 
