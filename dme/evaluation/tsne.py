@@ -45,7 +45,7 @@ def embed_split(method: object, split: FoldSplit, pair_ids: Sequence[int]) -> tu
     from dme.model.inputs import demo_encodings
 
     t = method.trained  # type: ignore[attr-defined]
-    pc, bow = pair_inputs_for(split, list(pair_ids), t.vocab, t.norm, t.config.train.use_scene)
+    pc, bow = pair_inputs_for(split, list(pair_ids), t.vocab, t.norm, t.config.train.use_scene, t.config.model.language)
     traj = torch.from_numpy(t.norm.traj(demo_encodings(split.dataset)[np.asarray(split.pool, np.int64)]))
     t.network.eval()
     with torch.no_grad():

@@ -5,11 +5,13 @@ ckpt/
   config.json          the full RunConfig: `dme train --config ckpt/config.json --out ...` reproduces it
   vocab.json           the training vocabulary (<unk> first)
   normalization.json   the input scaling constants (point-cloud scale, trajectory mean/std, grid kind)
-  meta.json            data content hash, seed, fold, metrics, versions, parameter count
+  meta.json            data content hash, seed, fold, metrics, versions, parameter count, language input
+                       (``language``: model.language; ``language_encoder``: the sentence encoder's id or null)
 
 from dme.model.checkpoint import load_checkpoint
 m = load_checkpoint("ckpt")
 pc, bow = m.pair_inputs(pair)                          # or m.pair_inputs((points, tokens)), or keywords
+                                                       # bow: the language input of model.language (bow|minilm|both)
 z_pl = m.embed_pairs(pc, bow)                          # (B, 25) float32
 z_t = m.embed_trajectories(m.trajectory_inputs(trajs)) # (B, 25) float32
 
@@ -43,7 +45,7 @@ from dme.data.dataset import Dataset
 from dme.data.types import Pair, Scene, Trajectory
 from dme.language import Vocabulary
 from dme.model.config import RunConfig
-from dme.model.inputs import Normalization, bag_of_words, raw_pc_feature, scene_context
+from dme.model.inputs import Normalization, language_dim, language_inputs, raw_pc_feature, scene_context
 from dme.model.network import DMENetwork, parameter_count
 from dme.model.trained import TrainedModel
 
@@ -142,6 +144,14 @@ def _versions() -> dict[str, str]:
     }
 
 
+def _encoder_id(language: str) -> str | None:
+    if language == "bow":
+        return None
+    from dme.language_encoder import ENCODER_ID
+
+    return ENCODER_ID
+
+
 def save_checkpoint(
     directory: str | Path,
     trained: TrainedModel,
@@ -169,6 +179,8 @@ def save_checkpoint(
         "history": trained.history,
         "train_seconds": trained.seconds,
         "versions": _versions(),
+        "language": trained.config.model.language,
+        "language_encoder": _encoder_id(trained.config.model.language),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     (out / "meta.json").write_text(json.dumps(meta, indent=1, default=float) + "\n")
@@ -216,9 +228,13 @@ class LoadedModel:
             raise TypeError(f"{self.config.method} checkpoints have no separate embeddings; use score_all")
         return self.network
 
+    def language_inputs(self, token_lists: Sequence[Sequence[str]]) -> np.ndarray:
+        """(B, lang_dim) language inputs of tokenised instructions, as the model was trained (``model.language``)."""
+        return language_inputs(self.vocab, self.config.model.language, [list(t) for t in token_lists])
+
     def embed_pairs(self, pc: np.ndarray, bow: np.ndarray) -> np.ndarray:
-        """(B, D_p) normalised point-cloud inputs and (B, |V|) bags of words → (B, 25) float32 Φ_PL (computed at
-        :attr:`precision`)."""
+        """(B, D_p) normalised point-cloud inputs and (B, lang_dim) language inputs (:meth:`language_inputs`: bags
+        of words, sentence embeddings or both) → (B, 25) float32 Φ_PL (computed at :attr:`precision`)."""
         net = self._check_dme()
         if self._pl_net is not None:
             net = cast(DMENetwork, self._pl_net)
@@ -255,7 +271,7 @@ class LoadedModel:
         grid: np.ndarray | None = None,
         scene: Scene | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(1, D_p), (1, |V|) network inputs, built as in training.
+        """(1, D_p), (1, lang_dim) network inputs, built as in training.
 
         Accepts a :class:`Pair` (its grid or part points; for scenes pass ``scene_points``/``sensor_origin``,
         part frame), a ``(points, tokens)`` tuple, or keywords (``points``/``grid`` and ``tokens``/``text``).
@@ -294,7 +310,7 @@ class LoadedModel:
         if raw.size != want:
             raise ValueError(f"pair_inputs: point-cloud input has {raw.size} values, the model expects {want}")
         pc = self.norm.pc(raw.reshape(1, -1))
-        return pc, bag_of_words(self.vocab, [list(tokens)])
+        return pc, self.language_inputs([list(tokens)])
 
 
 def load_checkpoint(directory: str | Path, precision: str = "fp32") -> LoadedModel:
@@ -308,8 +324,19 @@ def load_checkpoint(directory: str | Path, precision: str = "fp32") -> LoadedMod
     vocab = Vocabulary.from_json((path / "vocab.json").read_text())
     norm = Normalization.from_json((path / "normalization.json").read_text())
     meta = json.loads((path / "meta.json").read_text())
-    if len(vocab) != config.model.lang_dim:
-        raise ValueError(f"{path}: vocab.json has {len(vocab)} words, config says lang_dim {config.model.lang_dim}")
+    language = config.model.language  # config.json files from before model.language load as "bow"
+    want = language_dim(language, len(vocab))
+    if want != config.model.lang_dim:
+        raise ValueError(
+            f"{path}: vocab.json has {len(vocab)} words, so model.language={language} means a language input of "
+            f"{want}, but config says lang_dim {config.model.lang_dim}"
+        )
+    encoder = _encoder_id(language)
+    if meta.get("language_encoder") != encoder:
+        raise ValueError(
+            f"{path}: trained with language encoder {meta.get('language_encoder')!r}, this code has {encoder!r} "
+            f"(model.language={language})"
+        )
     net = _build_network(config)
     net.load_state_dict(load_file(str(path / "model.safetensors")), strict=True)
     net.eval()

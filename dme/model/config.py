@@ -25,6 +25,9 @@ PRETRAIN_MODES = ("embedding", "sda", "none")  # full model | SDA instead of emb
 MARGIN_MODES = ("loss", "constant")  # Δ-augmented (the paper) | LMNN-like margin 1, no loss augmentation
 PC_NORMS = ("max", "l2", "l2-center")  # point-cloud input scaling (dme.model.inputs.Normalization)
 PC_FEATURES = ("auto", "coarse", "compact")  # auto: compact (2000-d) when every pair has points, else coarse
+# the language input (dme.model.inputs.language_inputs): the bag of words over the training vocabulary (the paper),
+# the 384-d sentence embedding of dme.language_encoder (open vocabulary), or both concatenated
+LANGUAGES = ("bow", "minilm", "both")
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,8 @@ class ModelConfig:
     """Layer sizes of docs/method.md §3. ``pc_dim``/``lang_dim`` are set from the data at fit time."""
 
     pc_dim: int = 2000  # D_p: 2000 (two 10³ grids) or 1000 (the real pack's single 10³ grid)
-    lang_dim: int = 231  # |V|: the training-fold vocabulary size, <unk> included
+    lang_dim: int = 231  # language input size: |V| (the training vocabulary, <unk> included), 384 or |V| + 384
+    language: str = "bow"  # bow | minilm | both (LANGUAGES)
     traj_dim: int = 150  # D_τ: 15 waypoints × 10
     h1_pc: int = 250
     h1_lang: int = 150
@@ -47,6 +51,7 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         _choice("model.activation", self.activation, ACTIVATIONS)
+        _choice("model.language", self.language, LANGUAGES)
         if not 0.0 < self.leaky_slope < 1.0:
             raise ValueError(f"model.leaky_slope: {self.leaky_slope} is not in (0, 1)")
         if not 0.0 <= self.dropout < 1.0:

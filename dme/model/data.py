@@ -32,7 +32,7 @@ from dme.evaluation.protocol import FoldSplit
 from dme.features import training_vocabulary
 from dme.language import Vocabulary
 from dme.model.config import TrainConfig
-from dme.model.inputs import Normalization, bag_of_words, demo_encodings, raw_pc_features, resolve_pc_features
+from dme.model.inputs import Normalization, demo_encodings, language_inputs, raw_pc_features, resolve_pc_features
 
 if TYPE_CHECKING:  # the segmentation stack (Open3D) is imported only when multiple segmentations are on
     from dme.segmentation.multiple import MultipleSegmentations
@@ -44,7 +44,7 @@ class FoldData:
     norm: Normalization
     train_pairs: list[int]  # original training pairs, then the extra pairs (multiple segmentations)
     pc: torch.Tensor  # (N, D_p) normalised
-    bow: torch.Tensor  # (N, |V|)
+    bow: torch.Tensor  # (N, lang_dim) language inputs: bag of words, sentence embedding or both (model.language)
     pool: np.ndarray  # (P,) demo rows; rows ≥ len(dataset.demos) are extra demos (see ``extra_demo_rows``)
     traj: torch.Tensor  # (P, 150) normalised
     medoid: torch.Tensor  # (N,) pool index of τ*_i
@@ -69,11 +69,17 @@ class FoldData:
 
 
 def pair_inputs_for(
-    split: FoldSplit, pair_ids: list[int], vocab: Vocabulary, norm: Normalization, use_scene: bool
+    split: FoldSplit,
+    pair_ids: list[int],
+    vocab: Vocabulary,
+    norm: Normalization,
+    use_scene: bool,
+    language: str = "bow",
 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """(point-cloud, language) network inputs of dataset pairs; ``language`` is the model's ``model.language``."""
     ds = split.dataset
     pc = norm.pc(raw_pc_features(ds, pair_ids, norm.pc_features, use_scene))
-    bow = bag_of_words(vocab, [ds.pair_by_id[p].instruction.tokens for p in pair_ids])
+    bow = language_inputs(vocab, language, [ds.pair_by_id[p].instruction.tokens for p in pair_ids])
     return torch.from_numpy(pc), torch.from_numpy(bow)
 
 
@@ -251,7 +257,8 @@ def _medoid_index(sub: np.ndarray) -> int:
     return int(np.argmin(sub.sum(axis=1)))
 
 
-def build_fold_data(split: FoldSplit, cfg: TrainConfig) -> FoldData:
+def build_fold_data(split: FoldSplit, cfg: TrainConfig, language: str = "bow") -> FoldData:
+    """The fold's tensors; ``language`` (``model.language``) says what the language inputs are."""
     ds = split.dataset
     pool = np.asarray(split.pool, np.int64)
     pool_index = {int(r): i for i, r in enumerate(pool)}
@@ -293,12 +300,12 @@ def build_fold_data(split: FoldSplit, cfg: TrainConfig) -> FoldData:
         train_pairs = train_pairs + fx.pair_ids
         cand_raw = fx.cand_raw
     norm = Normalization.fit(mode, pc_raw, traj_raw, cfg.traj_standardize, cfg.pc_norm)
-    bow = bag_of_words(vocab, tokens)
+    bow = language_inputs(vocab, language, tokens)
     d_med = delta[medoid]
     relevant = d_med < cfg.t_s
     irrelevant = d_med > cfg.t_d
     ex_rows = np.argwhere(relevant)
-    val_pc, val_bow = pair_inputs_for(split, list(split.val_pairs), vocab, norm, cfg.use_scene)
+    val_pc, val_bow = pair_inputs_for(split, list(split.val_pairs), vocab, norm, cfg.use_scene, language)
     val_pool = np.asarray(split.pool, np.int64)
     val_delta = np.asarray(split.dtw[np.ix_(np.asarray(split.val_targets, np.int64), val_pool)], np.float32)
     pc = torch.from_numpy(norm.pc(pc_raw))

@@ -3,7 +3,9 @@
 * point cloud: ``coarse`` — the 1000-d 10³ grid (the real pack ships CJ's grids; else
   :func:`dme.grids.coarse_grid`); ``compact`` — the 2000-d :func:`dme.grids.compact_grids` of the part's points,
   with the scene's other points and the sensor origin (both mapped into the part frame) when the dataset has scenes;
-* language: the bag of words over the training-side vocabulary (unknown words counted in ``<unk>``);
+* language (``model.language``, :func:`language_inputs`): ``bow`` — the bag of words over the training-side
+  vocabulary (unknown words counted in ``<unk>``); ``minilm`` — the 384-d sentence embedding of
+  :mod:`dme.language_encoder` (open vocabulary); ``both`` — the two concatenated, bag of words first;
 * trajectory: :func:`dme.trajectory.encode` (150-d).
 
 :class:`Normalization` holds the input scaling constants (saved as ``normalization.json``): the point-cloud
@@ -23,7 +25,7 @@ from dme.data.dataset import Dataset
 from dme.data.types import Pair, Scene
 from dme.grids import compact_grids, to_part_frame
 from dme.language import Vocabulary
-from dme.model.config import PC_NORMS
+from dme.model.config import LANGUAGES, PC_NORMS
 
 _TRAJ_CACHE: dict[str, np.ndarray] = {}
 _PC_CACHE: dict[tuple[str, int, str, bool], np.ndarray] = {}  # (content hash, pair id, mode, use_scene)
@@ -160,6 +162,31 @@ def bag_of_words(vocab: Vocabulary, token_lists: Sequence[Sequence[str]]) -> np.
     if not token_lists:
         return np.zeros((0, len(vocab)), np.float32)
     return vocab.bag_of_words_batch(list(token_lists)).astype(np.float32)
+
+
+def language_dim(language: str, vocab_size: int) -> int:
+    """The language input size of ``model.language``: |V|, 384 or |V| + 384."""
+    from dme.language_encoder import DIM
+
+    if language not in LANGUAGES:
+        raise ValueError(f"model.language {language!r}: choose one of {', '.join(LANGUAGES)}")
+    return {"bow": vocab_size, "minilm": DIM, "both": vocab_size + DIM}[language]
+
+
+def language_inputs(vocab: Vocabulary, language: str, token_lists: Sequence[Sequence[str]]) -> np.ndarray:
+    """(N, :func:`language_dim`) float32 language inputs of tokenised instructions: the bag of words, the sentence
+    embedding (:func:`dme.language_encoder.embed_tokens`) or both concatenated, as ``language`` says."""
+    dim = language_dim(language, len(vocab))
+    if not token_lists:
+        return np.zeros((0, dim), np.float32)
+    parts = []
+    if language in ("bow", "both"):
+        parts.append(bag_of_words(vocab, token_lists))
+    if language in ("minilm", "both"):
+        from dme.language_encoder import embed_tokens
+
+        parts.append(embed_tokens(token_lists))
+    return np.concatenate(parts, axis=1).astype(np.float32) if len(parts) > 1 else parts[0]
 
 
 def demo_encodings(ds: Dataset) -> np.ndarray:

@@ -64,7 +64,9 @@ class DMEMethod:
         if self.trained is None:
             raise RuntimeError(f"{self.name}: predict() before fit()")
         t = self.trained
-        pc, bow = pair_inputs_for(split, list(pair_ids), t.vocab, t.norm, t.config.train.use_scene)
+        pc, bow = pair_inputs_for(
+            split, list(pair_ids), t.vocab, t.norm, t.config.train.use_scene, t.config.model.language
+        )
         traj = torch.from_numpy(t.norm.traj(demo_encodings(split.dataset)[np.asarray(split.pool, np.int64)]))
         t.network.eval()
         with torch.no_grad():

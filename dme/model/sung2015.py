@@ -93,8 +93,8 @@ def fit_sung2015(split: FoldSplit, config: RunConfig) -> TrainedModel:
     t0 = time.perf_counter()
     cfg = config.train
     gen = seed_everything(cfg.seed, cfg.threads)
-    data = build_fold_data(split, cfg)
-    mcfg = replace(config.model, pc_dim=int(data.pc.shape[1]), lang_dim=len(data.vocab))
+    data = build_fold_data(split, cfg, config.model.language)
+    mcfg = replace(config.model, pc_dim=int(data.pc.shape[1]), lang_dim=int(data.bow.shape[1]))
     config = replace(config, model=mcfg)
     net = Sung2015Network(mcfg)
     if cfg.pretrain != "none":  # SDA of the three first layers, as the DME branches

@@ -74,8 +74,10 @@ def off(split: FoldSplit) -> FoldData:
     return build_fold_data(split, _train(multiple_segmentations=False))
 
 
-def _reference_fold_data(split: FoldSplit, cfg: TrainConfig) -> FoldData:
-    """build_fold_data as it was before multiple segmentations (verbatim but for the two new fields)."""
+def _reference_fold_data(split: FoldSplit, cfg: TrainConfig, language: str = "bow") -> FoldData:
+    """build_fold_data as it was before multiple segmentations (verbatim but for the two new fields; bags of words,
+    the only language input of that time)."""
+    assert language == "bow"
     ds = split.dataset
     pool = np.asarray(split.pool, np.int64)
     pool_index = {int(r): i for i, r in enumerate(pool)}
