@@ -54,6 +54,8 @@ class BuildConfig:
     index: IndexConfig = field(default_factory=IndexConfig)
     batch_size: int = 1024
     segments: bool = True  # build the training-segment database when dme.segmentation provides one
+    # the part ranking's instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (RankingConfig)
+    ranking_language: str = "bow"
 
 
 DISTRIBUTION_ALIASES = {"open3d": ("open3d-cpu",)}  # the Docker image installs the CPU-only build
@@ -113,8 +115,10 @@ def pair_queries(model: Any, ds: Dataset, limit: int = 2000) -> np.ndarray:
     return np.asarray(model.embed_pairs(np.stack(pcs), np.stack(bows)), np.float32)
 
 
-def build_segment_database(ds: Dataset, tmp: Path) -> bool:
-    """Write the training-segment database (every object of the dataset) to ``tmp/segments.npz``.
+def build_segment_database(ds: Dataset, tmp: Path, language: str = "bow") -> bool:
+    """Write the training-segment database (every object of the dataset) to ``tmp/segments.npz``; ``language`` is
+    its instruction similarity (``RankingConfig.language``: with minilm or both the training instructions' sentence
+    embeddings are stored in the file, with the encoder's id).
 
     Uses :func:`dme.segmentation.ranking.build_segment_database` (labelled parts plus the candidates of the
     training scenes, fitted feature weights); without it, or for a dataset without scenes, a database of the
@@ -123,7 +127,7 @@ def build_segment_database(ds: Dataset, tmp: Path) -> bool:
 
     builder = getattr(ranking, "build_segment_database", None)
     if builder is not None and ds.scenes:
-        db = builder(ds, set(ds.folds))
+        db = builder(ds, set(ds.folds), ranking.RankingConfig(language=language))
     else:
         index: dict[tuple[str, str], int] = {}
         points, instructions = [], []
@@ -139,8 +143,10 @@ def build_segment_database(ds: Dataset, tmp: Path) -> bool:
             print("build-index: dataset has no part point clouds; no segment database", file=sys.stderr)
             return False
         names = [f"{o}/{p}" for o, p in index]
-        db = ranking.SegmentDatabase.from_segments(points, [True] * len(points), instructions, names=names)
-    print(f"build-index: segment database with {len(db)} segments", file=sys.stderr)
+        db = ranking.SegmentDatabase.from_segments(
+            points, [True] * len(points), instructions, ranking.RankingConfig(language=language), names=names
+        )
+    print(f"build-index: segment database with {len(db)} segments (language {language})", file=sys.stderr)
     db.save(tmp / SEGMENTS_FILE)
     return True
 
@@ -188,7 +194,7 @@ def build_artifact(
         library.save(tmp)
         faiss.write_index(index, str(tmp / INDEX_FILE))
         shutil.copytree(ckpt, tmp / MODEL_DIR)
-        has_segments = config.segments and build_segment_database(ds, tmp)
+        has_segments = config.segments and build_segment_database(ds, tmp, config.ranking_language)
         cfg = asdict(config)
         cfg["index"] = config.index.to_json()
         info = {

@@ -39,6 +39,13 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--ef-search", type=int, default=64, help="HNSW efSearch")
     parser.add_argument("--batch-size", type=int, default=1024, help="trajectories embedded per batch")
     parser.add_argument("--no-segments", action="store_true", help="skip the training-segment database")
+    parser.add_argument(
+        "--ranking-language",
+        choices=["bow", "minilm", "both"],
+        default="bow",
+        help="the part ranking's instruction similarity: bow = tf-idf (default), minilm = the sentence encoder "
+        "(its embeddings of the training instructions are stored in segments.npz), both = the mean of the two",
+    )
     return parser
 
 
@@ -55,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         ),
         batch_size=args.batch_size,
         segments=not args.no_segments,
+        ranking_language=args.ranking_language,
     )
     try:
         manifest = build_artifact(config, args.out)

@@ -37,7 +37,10 @@ and training segments are compared on their own shape), averaged over 2×2×2 bl
 smooth at that scale (spread kernel exp(−d/1 cell)); cosines of similar shapes come out ~0.03 higher than on the
 100³ grid (measured, tested within 0.06), at 1/8 of the memory — stored sparse (CSR,
 values < 1e-3 of the maximum dropped, float16 on disk), rows L2-normalised, so all cosines are one sparse matrix
-product. Language: tf-idf weighted bag of words over the training vocabulary (``<unk>`` ignored), L2-normalised.
+product. Language (``RankingConfig.language``): ``bow`` — tf-idf weighted bag of words over the training vocabulary
+(``<unk>`` ignored), L2-normalised; ``minilm`` — the cosine of the sentence embeddings of
+:mod:`dme.language_encoder` (the training instructions' embeddings are stored in the database, with the encoder's
+id); ``both`` — the mean of the two cosines. The location words of s are read from the tokens in every mode.
 
 Run the tests: ``pytest tests/segmentation/test_ranking.py``.
 """
@@ -72,6 +75,9 @@ SHOULDER_BELOW_SENSOR_M = 0.2
 _GRID_CONFIG = GridConfig()
 
 
+RANKING_LANGUAGES = ("bow", "minilm", "both")
+
+
 @dataclass(frozen=True)
 class RankingConfig:
     k_p: int = 5
@@ -87,6 +93,11 @@ class RankingConfig:
     lang_weight: float = 1.0
     spatial_weight: float = 0.9  # λ of the spatial-word term (left/right/top/bottom/middle; see spatial_preference)
     spatial_ratio: float = 0.3  # candidates with ψ ≥ ratio · max ψ compete on position
+    language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
+
+    def __post_init__(self) -> None:
+        if self.language not in RANKING_LANGUAGES:
+            raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
 
 
 PAPER_RANKING = RankingConfig(spatial_weight=0.0)  # the paper's ψ with the previous constants (no location words)
@@ -154,6 +165,23 @@ def tfidf_matrix(vocab: Vocabulary, idf: np.ndarray, token_lists: Sequence[Seque
     x = bow * idf[None, :]
     norm = np.linalg.norm(x, axis=1, keepdims=True)
     return (x / np.where(norm > 0, norm, 1.0)).astype(np.float32)
+
+
+def instruction_embeddings(language: str, token_lists: Sequence[Sequence[str]]) -> np.ndarray | None:
+    """(n, 384) sentence embeddings of the instructions when ``language`` uses the encoder, else None."""
+    if language == "bow":
+        return None
+    from dme.language_encoder import DIM, embed_tokens
+
+    return embed_tokens(list(token_lists)) if len(token_lists) else np.zeros((0, DIM), np.float32)
+
+
+def _encoder_id(language: str) -> str | None:
+    if language == "bow":
+        return None
+    from dme.language_encoder import ENCODER_ID
+
+    return ENCODER_ID
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -293,6 +321,8 @@ class SegmentDatabase:
     feature_weights: np.ndarray = field(default_factory=lambda: np.zeros(N_FEATURES))
     config: RankingConfig = field(default_factory=RankingConfig)
     segment_names: tuple[str, ...] = ()  # e.g. "obj001/knob_0" (manipulable) or "obj001/cand_3"
+    # (I, 384) float32 unit rows: the training instructions' sentence embeddings (config.language minilm | both)
+    instruction_embeddings: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         s = self.grids.shape[0]
@@ -304,6 +334,16 @@ class SegmentDatabase:
             raise ValueError("segment database: an instruction refers to an unknown segment")
         if self.instruction_vectors.shape != (self.instruction_segment.size, len(self.vocab)):
             raise ValueError("segment database: instruction vectors do not match the instructions/vocabulary")
+        if self.config.language != "bow":
+            from dme.language_encoder import DIM
+
+            e = self.instruction_embeddings
+            if e is None or e.shape != (self.instruction_segment.size, DIM):
+                raise ValueError(
+                    f"segment database: ranking language {self.config.language} needs the training instructions' "
+                    f"({self.instruction_segment.size}, {DIM}) sentence embeddings, got "
+                    f"{None if e is None else e.shape}"
+                )
         # per segment: its instructions (for ψ_pc's language term)
         self._seg_instr = sparse.csr_matrix(
             (
@@ -327,6 +367,7 @@ class SegmentDatabase:
         docs = np.stack([vocab.bag_of_words(t) > 0 for _, t in instructions]) if instructions else np.zeros((0, 1))
         df = docs.sum(axis=0) if len(instructions) else np.zeros(len(vocab))
         idf = np.log((1.0 + len(instructions)) / (1.0 + df)) + 1.0
+        cfg = config or RankingConfig()
         return cls(
             grids=sparse_grids([segment_grid(p) for p in segment_points]),
             manipulable=np.asarray(manipulable, bool),
@@ -334,8 +375,9 @@ class SegmentDatabase:
             instruction_vectors=tfidf_matrix(vocab, idf, [t for _, t in instructions]),
             vocab=vocab,
             idf=idf,
-            config=config or RankingConfig(),
+            config=cfg,
             segment_names=tuple(names),
+            instruction_embeddings=instruction_embeddings(cfg.language, [t for _, t in instructions]),
         )
 
     def __len__(self) -> int:
@@ -345,7 +387,8 @@ class SegmentDatabase:
     def nbytes(self) -> int:
         """In-memory size of the arrays (bytes)."""
         g = self.grids
-        return int(g.data.nbytes + g.indices.nbytes + g.indptr.nbytes + self.instruction_vectors.nbytes)
+        e = 0 if self.instruction_embeddings is None else self.instruction_embeddings.nbytes
+        return int(g.data.nbytes + g.indices.nbytes + g.indptr.nbytes + self.instruction_vectors.nbytes + e)
 
     # ---- queries ---------------------------------------------------------------------------------------------
     def grid_similarities(self, candidate_grids: sparse.csr_matrix) -> np.ndarray:
@@ -353,9 +396,20 @@ class SegmentDatabase:
         return np.asarray((candidate_grids @ self.grids.T).todense(), np.float64)
 
     def language_similarities(self, tokens: Sequence[str]) -> np.ndarray:
-        """(I,) cosine similarity of the query's tf-idf vector to every training instruction."""
-        q = tfidf_matrix(self.vocab, self.idf, [list(tokens)])[0]
-        return self.instruction_vectors.astype(np.float64) @ q.astype(np.float64)
+        """(I,) similarity of the query to every training instruction (``config.language``): the cosine of tf-idf
+        vectors (bow), of sentence embeddings (minilm), or their mean (both)."""
+        language = self.config.language
+        sims = []
+        if language in ("bow", "both"):
+            q = tfidf_matrix(self.vocab, self.idf, [list(tokens)])[0]
+            sims.append(self.instruction_vectors.astype(np.float64) @ q.astype(np.float64))
+        if language in ("minilm", "both"):
+            from dme.language_encoder import embed_tokens
+
+            assert self.instruction_embeddings is not None  # __post_init__ checked it
+            z = embed_tokens([list(tokens)])[0]
+            sims.append(self.instruction_embeddings.astype(np.float64) @ z.astype(np.float64))
+        return sims[0] if len(sims) == 1 else 0.5 * (sims[0] + sims[1])
 
     def segment_language(self, instruction_sims: np.ndarray) -> np.ndarray:
         """(S,) per segment: the best similarity of one of its instructions to the query (0 without any)."""
@@ -409,10 +463,19 @@ class SegmentDatabase:
     # ---- persistence (npz + JSON, no pickle) -----------------------------------------------------------------
     def save(self, path: str | Path) -> None:
         g = self.grids
-        meta = {"config": asdict(self.config), "vocab": json.loads(self.vocab.to_json()), "format": 1}
+        meta = {
+            "config": asdict(self.config),
+            "vocab": json.loads(self.vocab.to_json()),
+            "format": 1,
+            "language_encoder": _encoder_id(self.config.language),
+        }
+        extra = {}
+        if self.instruction_embeddings is not None:
+            extra["instruction_embeddings"] = self.instruction_embeddings.astype(np.float32)
         with open(path, "wb") as f:
             np.savez_compressed(
                 f,
+                **extra,
                 grid_data=g.data.astype(np.float16),
                 grid_indices=g.indices.astype(np.int32),
                 grid_indptr=g.indptr.astype(np.int64),
@@ -432,6 +495,14 @@ class SegmentDatabase:
             if meta.get("format") != 1:
                 raise ValueError(f"{path}: unknown segment database format {meta.get('format')!r}")
             n = z["manipulable"].shape[0]
+            config = RankingConfig(**meta["config"])  # files from before the language setting: bow
+            encoder = _encoder_id(config.language)
+            if meta.get("language_encoder") != encoder:
+                raise ValueError(
+                    f"{path}: instruction embeddings made with {meta.get('language_encoder')!r}, this code has "
+                    f"{encoder!r} (ranking language {config.language}); rebuild the segment database"
+                )
+            emb = z["instruction_embeddings"].astype(np.float32) if "instruction_embeddings" in z.files else None
             grids = sparse.csr_matrix(
                 (z["grid_data"].astype(np.float32), z["grid_indices"], z["grid_indptr"]), shape=(n, GRID_DIM)
             )
@@ -443,8 +514,9 @@ class SegmentDatabase:
                 vocab=Vocabulary(tuple(meta["vocab"]["words"])),
                 idf=z["idf"].astype(np.float64),
                 feature_weights=z["feature_weights"].astype(np.float64),
-                config=RankingConfig(**meta["config"]),
+                config=config,
                 segment_names=tuple(str(s) for s in z["segment_names"]),
+                instruction_embeddings=emb,
             )
 
 
@@ -676,6 +748,7 @@ def database_from_training_segments(
         docs = np.stack([vocab.bag_of_words(t) > 0 for _, t in instructions]) if instructions else np.zeros((0, 1))
         df = docs.sum(axis=0) if instructions else np.zeros(len(vocab))
         idf = np.log((1.0 + len(instructions)) / (1.0 + df)) + 1.0
+        cfg = config or RankingConfig()
         db = SegmentDatabase(
             grids=grids[keep],
             manipulable=np.asarray([ts.manipulable[i] for i in keep], bool),
@@ -683,8 +756,9 @@ def database_from_training_segments(
             instruction_vectors=tfidf_matrix(vocab, idf, [t for _, t in instructions]),
             vocab=vocab,
             idf=idf,
-            config=config or RankingConfig(),
+            config=cfg,
             segment_names=tuple(ts.names[i] for i in keep),
+            instruction_embeddings=instruction_embeddings(cfg.language, [t for _, t in instructions]),
         )
     fi = [k for k, o in enumerate(ts.feature_objects) if keep_obj is None or o in keep_obj]
     if fi:
