@@ -197,7 +197,39 @@ def summarise(scenes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         key: {v: aggregate([s for s in scenes if s[key] == v]) for v in sorted({s[key] for s in scenes})}
         for key in ("split", "object")
     }
-    return {"overall": aggregate(scenes), "per_split": by["split"], "per_object": by["object"]}
+    confusion: dict[str, dict[str, int]] = {}
+    for s in (s for sc in scenes for s in sc["instructions"]):
+        row = confusion.setdefault(s["motion_expected"], {})
+        key = str(s["motion_predicted"])
+        row[key] = row.get(key, 0) + 1
+    return {
+        "overall": aggregate(scenes),
+        "per_split": by["split"],
+        "per_object": by["object"],
+        "motion_confusion": confusion,  # expected → predicted → instructions
+    }
+
+
+def merge_reports(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """One report of the scenes of several runs (e.g. one per split) of the same artifact; the summary is
+    recomputed from the scene records."""
+    if not reports:
+        raise ValueError("merge_reports: no reports")
+    versions = {r["artifact"]["version"] for r in reports}
+    if len(versions) != 1:
+        raise ValueError(f"merge_reports: reports of different artifacts {sorted(versions)}")
+    records = [sc for r in reports for sc in r["scenes"]]
+    ids = [sc["scene"] for sc in records]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise ValueError(f"merge_reports: scene {dup[0]!r} is in more than one report")
+    return {
+        "artifact": reports[0]["artifact"],
+        "thresholds": reports[0]["thresholds"],
+        "summary": summarise(records),
+        "scenes": records,
+        "merged_from": [r.get("scene_set") for r in reports],
+    }
 
 
 def evaluate_scene_set(
@@ -354,11 +386,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-png", action="store_true", help="skip the per-scene PNGs")
     p.add_argument("--threads", type=int, default=1, help="segmentation threads (the service's default: 1)")
     p.add_argument("--model-loader", default=None, help="module:function loading the checkpoint (tests)")
+    p.add_argument(
+        "--merge",
+        nargs="+",
+        metavar="RUN",
+        default=None,
+        help="instead of evaluating: merge the report.json (and PNGs) of these output directories into --out",
+    )
     return p
+
+
+def merge_main(runs: Sequence[str], out: Path) -> int:
+    import shutil
+
+    reports = []
+    for run in runs:
+        path = Path(run) / "report.json"
+        if not path.is_file():
+            raise SystemExit(f"{path}: no report.json (an output directory of dme evaluate-scenes expected)")
+        reports.append(json.loads(path.read_text()))
+    try:
+        report = merge_reports(reports)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+    out.mkdir(parents=True, exist_ok=True)
+    for run in runs:
+        for png in Path(run).glob("*.png"):
+            if png.parent.resolve() != out.resolve():
+                shutil.copy2(png, out / png.name)
+    paths = write_outputs(report, out)
+    print(table_markdown(report["summary"]))
+    print(f"merged {len(runs)} runs ({len(report['scenes'])} scenes) into {paths['report']}, {paths['table']}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.merge:
+        return merge_main(args.merge, Path(args.out))
     from dme.data.scene_set import load_scene_set
     from index_builder.artifact import load_artifact
 

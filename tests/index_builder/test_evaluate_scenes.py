@@ -163,3 +163,21 @@ def test_dme_command_runs_it_in_its_own_process(run_dir: dict[str, Path]) -> Non
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "[1/1]" in proc.stdout and "**overall**" in proc.stdout
     assert len(json.loads((out / "report.json").read_text())["scenes"]) == 1
+
+
+def test_merge_of_split_runs_equals_the_whole(run_dir: dict[str, Path]) -> None:
+    root = run_dir["root"]
+    base = ["--artifact", str(root / "artifact"), "--scenes", str(root / "scenes"), "--model-loader", LINEAR_LOADER]
+    for split in ("val", "test"):
+        assert ev.main([*base, "--split", split, "--no-png", "--out", str(root / f"split-{split}")]) == 0
+    merged = root / "merged"
+    assert ev.main(["--merge", str(root / "split-val"), str(root / "split-test"), "--out", str(merged)]) == 0
+    whole = json.loads((run_dir["out"] / "report.json").read_text())["summary"]
+    got = json.loads((merged / "report.json").read_text())["summary"]
+    for key in ("per_object", "per_split"):
+        assert set(got[key]) == set(whole[key])
+    for m in (*ev.METRICS, "instructions", "scenes", "candidates_per_scene"):
+        assert got["overall"][m] == whole["overall"][m]
+    assert got["motion_confusion"] == whole["motion_confusion"]
+    with pytest.raises(SystemExit, match="more than one report"):
+        ev.main(["--merge", str(root / "split-val"), str(root / "split-val"), "--out", str(root / "dup")])
