@@ -18,8 +18,10 @@ import sys
 from collections.abc import Sequence
 
 from dme.commands import (
+    build_scenes,
     dtw_matrix,
     evaluate,
+    evaluate_scenes,
     evaluate_segmentation,
     external,
     report,
@@ -38,6 +40,8 @@ COMMANDS = [
     evaluate_segmentation,
     tsne,
     seeds,
+    build_scenes,
+    evaluate_scenes,
     external,
 ]
 
