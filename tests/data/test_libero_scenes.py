@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dme.data.libero.assets import AssetError, ensure_object, mesh_files, object_xml
+from dme.data.libero.assets import AssetError, check_not_reserved, ensure_object, mesh_files, object_xml
 from dme.data.libero.objects import OBJECTS, SPLITS
 from dme.data.libero.scenes import joint_states
 from dme.data.scene_set import MIN_INSTRUCTION_POINTS, MOTION_KINDS, load_scene_set
@@ -39,6 +39,13 @@ def test_reserved_and_unknown_assets_are_refused(tmp_path: Path) -> None:
         object_xml("microwave")
     with pytest.raises(AssetError, match="unknown"):
         ensure_object("wooden_cabinet", tmp_path)
+    for rel in (
+        "turbosquid_objects/wooden_cabinet_base/wooden_cabinet_base.xml",
+        "articulated_objects/meshes/microwave/a.stl",
+    ):
+        with pytest.raises(AssetError, match="reserved"):
+            check_not_reserved(rel)
+    check_not_reserved("articulated_objects/meshes/faucet/faucetbase.stl")  # faucet is not basin_faucet
 
 
 def test_mesh_files_apply_meshdir() -> None:
