@@ -10,18 +10,25 @@
 * ``lang-nn+mbr`` / ``grid-nn+mbr`` / ``lang-grid-nn+mbr`` — the same similarities given to every pool demo of each
   training pair, decoded by consensus (:mod:`dme.evaluation.decoding`): a similarity-weighted medoid over the
   nearest pairs' demos instead of the medoid of the single nearest pair. The NN baseline for ``dme+mbr``.
+
+The language similarity follows the setting ``model.language``
+(``dme evaluate --method "lang-nn model.language=minilm"``; the row is named by that spec): ``bow`` (default) —
+the cosine of bags of words over the training vocabulary; ``minilm`` — the cosine of the sentence embeddings of
+:mod:`dme.language_encoder`; ``both`` — the mean of the two.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from dme.evaluation.decoding import DECODINGS, DEFAULT_MBR_TEMPERATURE, mbr_pick
 from dme.evaluation.protocol import FoldSplit
 from dme.features import bag_of_words, coarse_grids, training_vocabulary
+from dme.model.config import LANGUAGES
 
 TIE_TOLERANCE = 1e-9
 
@@ -70,6 +77,7 @@ class NearestNeighbourMethod:
     name: str = ""
     decode: str = "argmax"  # "argmax": medoid of the most similar pair(s); "mbr": consensus over all pool demos
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE
+    language: str = "bow"  # the language similarity: bow | minilm | both (mean of the two cosines)
     _train_pairs: list[int] = field(default_factory=list, repr=False)
     _lang: np.ndarray | None = field(default=None, repr=False)
     _grid: np.ndarray | None = field(default=None, repr=False)
@@ -80,11 +88,27 @@ class NearestNeighbourMethod:
             raise ValueError(f"unknown modality {self.modality!r}; choose lang, grid or lang-grid")
         if self.decode not in DECODINGS:
             raise ValueError(f"unknown decoding {self.decode!r}; choose one of {', '.join(DECODINGS)}")
-        self.name = self.name or f"{self.modality}-nn" + ("+mbr" if self.decode == "mbr" else "")
+        if self.language not in LANGUAGES:
+            raise ValueError(f"model.language {self.language!r}: choose one of {', '.join(LANGUAGES)}")
+        setting = f" model.language={self.language}" if self.language != "bow" else ""
+        self.name = self.name or f"{self.modality}-nn" + ("+mbr" if self.decode == "mbr" else "") + setting
+
+    def _language(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        """Unit rows whose dot products are the language similarities of ``language``."""
+        ds = split.dataset
+        parts = []
+        if self.language in ("bow", "both"):
+            parts.append(_cosine_rows(bag_of_words(ds, self._vocab, pair_ids)))  # type: ignore[arg-type]
+        if self.language in ("minilm", "both"):
+            from dme.language_encoder import embed_tokens
+
+            parts.append(_cosine_rows(embed_tokens([ds.pair_by_id[p].instruction.tokens for p in pair_ids])))
+        # both: [a, b] / √2 · [a', b'] / √2 = (a·a' + b·b') / 2, the mean of the two cosines
+        return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1) / np.sqrt(2.0)
 
     def _features(self, split: FoldSplit, pair_ids: Sequence[int]) -> tuple[np.ndarray | None, np.ndarray | None]:
         ds = split.dataset
-        lang = _cosine_rows(bag_of_words(ds, self._vocab, pair_ids)) if "lang" in self.modality else None  # type: ignore[arg-type]
+        lang = self._language(split, pair_ids) if "lang" in self.modality else None
         grid = _cosine_rows(coarse_grids(ds, pair_ids)) if "grid" in self.modality else None
         return lang, grid
 
@@ -131,12 +155,28 @@ NN_NAMES = ("lang-nn", "grid-nn", "lang-grid-nn")
 BASELINES = ("chance", "oracle", *NN_NAMES, *(f"{n}+mbr" for n in NN_NAMES))
 
 
-def make_baseline(name: str, seed: int = 0) -> ChanceMethod | OracleMethod | NearestNeighbourMethod:
+BASELINE_SETTINGS = ("model.language",)  # what `dme evaluate --method "lang-nn model.language=minilm"` may set
+
+
+def make_baseline(name: str, seed: int = 0, **settings: Any) -> ChanceMethod | OracleMethod | NearestNeighbourMethod:
+    """A baseline by name; ``settings`` (``**{"model.language": "minilm"}``) only for the NN baselines that use
+    language (unknown keys, or a setting for another baseline, raise ``ValueError``)."""
+    unknown = sorted(set(settings) - set(BASELINE_SETTINGS))
+    if unknown:
+        raise ValueError(
+            f"baseline {name}: unknown setting(s) {', '.join(unknown)} (baselines take {', '.join(BASELINE_SETTINGS)}; "
+            "other settings apply to trained methods only)"
+        )
+    base, plus, _ = name.partition("+")
+    if settings and not (name in BASELINES and base in NN_NAMES and "lang" in base):
+        raise ValueError(f"baseline {name}: model.language applies to lang-nn and lang-grid-nn (+mbr) only")
     if name == "chance":
         return ChanceMethod(seed=seed)
     if name == "oracle":
         return OracleMethod()
-    base, plus, _ = name.partition("+")
     if name in BASELINES and base in NN_NAMES:
-        return NearestNeighbourMethod(modality=base.removesuffix("-nn"), decode="mbr" if plus else "argmax")
+        language = str(settings.get("model.language", "bow"))
+        return NearestNeighbourMethod(
+            modality=base.removesuffix("-nn"), decode="mbr" if plus else "argmax", language=language
+        )
     raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINES)}")
