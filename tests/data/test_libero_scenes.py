@@ -135,3 +135,11 @@ def test_command_refuses_unknown_objects(tmp_path: Path, capsys: pytest.CaptureF
 
     assert main(["--out", str(tmp_path), "--objects", "microwave"]) == 2
     assert "choose from" in capsys.readouterr().err
+
+
+def test_dme_cli_registers_build_scenes() -> None:
+    from dme.cli import build_parser
+    from dme.commands import build_scenes
+
+    args = build_parser().parse_args(["build-scenes", "--out", "x", "--clutter", "1", "--views", "2"])
+    assert args._run is build_scenes.run and args.clutter == (1, 1) and args.views == 2

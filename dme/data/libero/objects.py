@@ -307,7 +307,39 @@ def _faucet() -> ObjectSpec:
             "rotate the lever back to close the water",
         ),
     )
-    return ObjectSpec("faucet", (PartSpec("handle", "lever", "faucet_link2", "knob_Joint_1", 0.0, 1.2, on, off),))
+    grip_on = Phrases(
+        "turn_ccw",
+        (
+            "grab the red end of the faucet handle and swing it right",
+            "hold the tip of the tap lever and turn the water on",
+            "push the red grip over to the right",
+        ),
+    )
+    grip_off = Phrases(
+        "turn_cw",
+        (
+            "take the red grip and swing the handle back to the front",
+            "hold the end of the lever and turn the water off",
+        ),
+    )
+    return ObjectSpec(
+        "faucet",
+        (
+            PartSpec("handle", "lever", "faucet_link2", "knob_Joint_1", 0.0, 1.2, on, off),
+            # the red capsule at the lever's end is its own geom: the grip
+            PartSpec(
+                "handle_grip",
+                "handle",
+                "faucet_link2",
+                "knob_Joint_1",
+                0.0,
+                1.2,
+                grip_on,
+                grip_off,
+                handle_match="faucet_red",
+            ),
+        ),
+    )
 
 
 def _yellow_stove() -> ObjectSpec:
