@@ -151,3 +151,21 @@ def test_checkpoint_from_another_encoder_or_size_is_refused(fitted: dict[str, ob
     cfg_path.write_text(json.dumps(cfg))
     with pytest.raises(ValueError, match="language input of"):
         load_checkpoint(tmp_path / "c")
+
+
+def test_dme_train_selects_minilm_from_the_command_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny_split: FoldSplit
+) -> None:
+    import dme.data
+    import dme.model.method
+    from dme.cli import main as dme_main
+
+    ds, dtw = tiny_split.dataset, tiny_split.dtw
+    monkeypatch.setattr(dme.data, "load_dataset", lambda name, path=None, **kw: ds)
+    monkeypatch.setattr(dme.model.method, "dataset_dtw_matrix", lambda d: dtw)
+    args = ["--dataset", "synthetic", "--fold", "2", "--no-progress", "--set", "model.language=minilm"]
+    args += ["--set", "train.max_epochs=1", "--set", "train.sda_epochs=1", "--set", "train.embed_pretrain_epochs=1"]
+    assert dme_main(["train", *args, "--out", str(tmp_path / "m")]) == 0
+    loaded = load_checkpoint(tmp_path / "m")
+    assert loaded.config.model.language == "minilm" and loaded.config.model.lang_dim == DIM
+    assert loaded.meta["language_encoder"] == ENCODER_ID
