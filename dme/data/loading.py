@@ -2,6 +2,7 @@
 
     from dme.data import load_dataset
     ds = load_dataset("synthetic")                 # embedded default, no files needed
+    ds = load_dataset("household")                 # embedded household world (drawers, doors, taps, ...)
     ds = load_dataset("robobarista-derived")       # ../shared/data/robobarista-derived (or path=...)
     ds = load_dataset("robobarista", path="/data/robobarista_dataset/dataset")
 
@@ -14,16 +15,21 @@ from __future__ import annotations
 from dme.data.dataset import Dataset
 from dme.data.types import DataError
 
-DATASET_NAMES = ("synthetic", "robobarista-derived", "robobarista")
+DATASET_NAMES = ("synthetic", "household", "robobarista-derived", "robobarista")
 
 
 def load_dataset(name: str, path: str | None = None, **options: object) -> Dataset:
     """Load a dataset by name. ``path`` overrides the default location; ``options`` go to the loader
-    (for ``synthetic``: :class:`dme.data.synthetic.SyntheticConfig` fields such as ``seed`` or ``n_objects``)."""
-    if name == "synthetic":
+    (for ``synthetic`` and ``household``: :class:`dme.data.synthetic.SyntheticConfig` fields such as ``seed`` or
+    ``n_objects``)."""
+    if name in ("synthetic", "household"):
         from dme.data.synthetic import SyntheticConfig, generate
 
-        return generate(SyntheticConfig(**options))  # type: ignore[arg-type]
+        if "world" in options:
+            raise DataError(
+                f"dataset {name!r}: the world is given by the dataset name; drop world={options['world']!r}"
+            )
+        return generate(SyntheticConfig(**options, world="robobarista" if name == "synthetic" else "household"))  # type: ignore[arg-type]
     if name == "robobarista-derived":
         from dme.data.robobarista_derived import load_robobarista_derived
 

@@ -324,3 +324,38 @@ def test_mixed_pixels_and_glass() -> None:
     share = np.mean(v.labels == 1)
     assert 0.03 < share < 0.2  # glass_return = 0.1 of the rays through the pane
     assert REALSENSE.grazing_floor > 0 and REALSENSE.crop and REALSENSE.fov_deg == (87.0, 58.0)
+
+
+def test_load_dataset_knows_household() -> None:
+    from dme.data import DATASET_NAMES, DataError, load_dataset
+
+    assert "household" in DATASET_NAMES
+    ds = load_dataset("household", n_objects=3, points_per_scene=3000)
+    assert ds.name == "household" and ds.extras["world"] == "household" and len(ds.scenes) == 3
+    with pytest.raises(DataError, match="world is given by the dataset name"):
+        load_dataset("synthetic", world="household")
+
+
+# kinds dme.motion may read off an expert whose label says otherwise: a door pushed shut from wide open swings
+# mostly sideways (or, hinged below, up); a lifting sash moves up
+GEOMETRY_ALSO = {"door_push_closed": {"slide", "lift"}, "door_pull_open": {"slide"}, "sash_slide_up": {"lift"}}
+
+
+def test_dme_motion_reads_the_recorded_kind_off_the_experts(medium) -> None:
+    """An independent reading: dme.motion.motion_kind of each household expert (in the scene frame) gives the
+    pair's MOTION_KIND (or one of the documented geometric alternatives)."""
+    from dme.motion import motion_kind
+    from dme.trajectory import transform
+
+    n = hit = 0
+    for p in medium.pairs:
+        if medium.scenes[p.object_id].kind not in HOUSEHOLD_KINDS or p.part.category == "switch":
+            continue
+        e = medium.demos[medium.expert_of[p.pair_id]].trajectory
+        got = motion_kind(transform(e, p.part.frame), p.part.frame)
+        want = {MOTION_KIND[str(p.motion)]} | GEOMETRY_ALSO.get(str(p.motion), set())
+        n += 1
+        hit += got in want
+        if str(p.motion) not in GEOMETRY_ALSO:
+            assert got in want, (p.motion, got)
+    assert n > 100 and hit == n

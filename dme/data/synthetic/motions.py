@@ -539,12 +539,13 @@ def _drawer(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
         end = g + z * travel
         return [*keys, (OPEN, end, R), (OPEN, end - a * P["retreat"], R)]
     c = np.array([g[0], g[1] + prm["push_dy"], prm["face_z"]])
+    a = _approach(part, {**P, "tilt": P["tilt"] + np.radians(12)})  # fingers on the front, from above
     R = _roll(tool(a, np.array([1.0, 0, 0])), P["roll"])
     keys = [(CLOSED, c - a * P["D"], R), (CLOSED, c - a * 0.03, R), (CLOSED, c, R)]
     for f in _steps(P):
         keys.append((CLOSED, c - z * prm["open"] * f, R))
     end = c - z * prm["open"]
-    return [*keys, (CLOSED, end + z * P["retreat"], R)]
+    return [*keys, (CLOSED, end - a * P["retreat"], R)]
 
 
 def _door(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
@@ -583,7 +584,7 @@ def _mixer(part: PartModel, P: dict[str, float], how: str) -> list[Key]:
         c = tip + z * prm["thick"]
         keys: list[Key] = [(CLOSED, c - a * P["D"], R), (CLOSED, c - a * 0.03, R), (CLOSED, c, R)]
         p, R = _arc(keys, CLOSED, c, R, pv, k, P["psi"] * 0.6, int(P["arc_n"]) + 1)
-        return [*keys, (CLOSED, p + z * P["retreat"], R)]
+        return [*keys, (CLOSED, p - R[:, 0] * P["retreat"], R)]
     a = _unit(-A + 0.3 * np.sin(P["tilt"]) * z * -1)
     R0 = _roll(tool(a, z), P["roll"])
     keys = [(OPEN, tip - a * P["D"], R0), (OPEN, tip - a * 0.03, R0), (OPEN, tip, R0), (CLOSED, tip, R0)]

@@ -65,7 +65,7 @@ REALSENSE = SensorConfig(
     jitter=4e-4,
     fov_deg=(87.0, 58.0),
     crop=True,
-    keep_frac=0.55,
+    keep_frac=0.85,
 )
 
 
