@@ -45,13 +45,13 @@ def add_dataset_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dataset", choices=DATASET_NAMES, default="synthetic", help="which dataset (default: synthetic)")
     p.add_argument("--data-path", default=None, help="dataset location (default: the dataset's own default)")
     p.add_argument("--synthetic-seed", type=int, default=0, help="seed of the synthetic generator")
-    p.add_argument("--synthetic-objects", type=int, default=None, help="objects in the synthetic set (default ~115)")
+    p.add_argument("--synthetic-objects", type=int, default=None, help="objects in a generated set (default 115)")
 
 
 def dataset_from_args(args: argparse.Namespace) -> Dataset:
     """The dataset of :func:`add_dataset_args`' options; prints its summary and load time on stderr."""
     options: dict[str, Any] = {}
-    if args.dataset == "synthetic":
+    if args.dataset in ("synthetic", "household"):  # the generated worlds
         options["seed"] = args.synthetic_seed
         if args.synthetic_objects:
             options["n_objects"] = args.synthetic_objects
