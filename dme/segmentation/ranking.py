@@ -21,7 +21,7 @@ multiplier, are ours (below).
   the candidates of training scenes (IoU ≥ 0.5 with a labelled part = positive).
 * an optional pointed 3D point multiplies ψ by exp(−d²/(2σ²)), d = distance of the candidate to it (separates
   identical parts; a fixed kernel since training scenes have no pointing).
-* s (:func:`spatial_preference`, ours): instructions often say which of several identical parts ("the left
+* s (:func:`.spatial.spatial_preference`, ours): instructions often say which of several identical parts ("the left
   handle", "the top knob": 118 of the 244 synthetic and 47 of the 246 real-pack instructions have left / right /
   top / bottom / middle); the candidates within ``spatial_ratio`` of the best ψ are ordered along the user's right
   (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words, or when a
@@ -65,6 +65,7 @@ from dme.language import Vocabulary
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.frames import UP
 from dme.segmentation.scenes import SceneSegmentation, part_index, segment_scenes
+from dme.segmentation.spatial import spatial_preference
 
 GRID_BLOCK = 2
 GRID_SIDE = N_CELLS // GRID_BLOCK  # 50
@@ -216,88 +217,6 @@ def scene_features(
     rel = c - o
     off_ray = np.linalg.norm(rel - np.outer(rel @ ray, ray), axis=1)
     return np.stack([facing, front, reach, off_ray, np.ones(len(c))], axis=1)
-
-
-SPATIAL_WORDS: dict[str, tuple[str, float]] = {
-    "left": ("right", -1.0),
-    "leftmost": ("right", -1.0),
-    "right": ("right", 1.0),
-    "rightmost": ("right", 1.0),
-    "top": ("up", 1.0),
-    "upper": ("up", 1.0),
-    "topmost": ("up", 1.0),
-    "bottom": ("up", -1.0),
-    "lower": ("up", -1.0),
-    "bottommost": ("up", -1.0),
-    "middle": ("middle", 0.0),
-    "center": ("middle", 0.0),
-    "centre": ("middle", 0.0),
-}
-
-
-def spatial_words(tokens: Sequence[str]) -> list[tuple[str, float]]:
-    """The location words of an instruction as (axis, sign): axis ``right`` (the user's right), ``up`` or
-    ``middle``; contradicting words on one axis ("left ... right") cancel and are dropped."""
-    found: dict[str, set[float]] = {}
-    for t in tokens:
-        if t in SPATIAL_WORDS:
-            axis, sign = SPATIAL_WORDS[t]
-            found.setdefault(axis, set()).add(sign)
-    return [(a, next(iter(v))) for a, v in found.items() if len(v) == 1]
-
-
-def spatial_preference(
-    centroids: np.ndarray,
-    scores: np.ndarray,
-    tokens: Sequence[str],
-    sensor_origin: np.ndarray,
-    view_target: np.ndarray,
-    config: RankingConfig,
-    up: np.ndarray = UP,
-    min_spread_m: float = 0.02,
-) -> np.ndarray:
-    """(C,) multiplier in [1 − λ, 1] from the instruction's location words ("the left handle", "the top knob").
-
-    The competitors are the candidates with ψ ≥ ``spatial_ratio`` · max ψ. For each location word their centroids
-    are placed on the word's axis — the user's right (horizontal part of view × up, the view running from the
-    sensor to ``view_target``), the scene's up, or for "middle" the axis along which the competitors spread most —
-    and scaled to u ∈ [0, 1] over the competitors; the preference is u ("right", "top"), 1 − u ("left",
-    "bottom") or 1 − 2|u − ½| ("middle"), averaged over the words, and the multiplier is 1 − λ + λ · preference.
-    Without location words, with fewer than two competitors or when they lie within ``min_spread_m`` of each other
-    on the axis, every multiplier is 1. Our addition (the paper separates identical parts by a pointed point only).
-    """
-    n = len(scores)
-    lam = float(config.spatial_weight)
-    words = spatial_words(tokens) if lam > 0 else []
-    if not words or n < 2:
-        return np.ones(n)
-    best = float(np.max(scores))
-    comp = np.flatnonzero(scores >= config.spatial_ratio * best) if best > 0 else np.arange(n)
-    if comp.size < 2:
-        return np.ones(n)
-    c = np.asarray(centroids, np.float64)
-    upv = np.asarray(up, np.float64) / np.linalg.norm(up)
-    fwd = np.asarray(view_target, np.float64) - np.asarray(sensor_origin, np.float64)
-    right = np.cross(fwd, upv)
-    right = right - (right @ upv) * upv
-    right = right / max(float(np.linalg.norm(right)), 1e-12)
-    pref, used = np.zeros(n), 0
-    for axis, sign in words:
-        if axis == "middle":
-            spreads = [np.ptp(c[comp] @ a) for a in (right, upv)]
-            a = (right, upv)[int(np.argmax(spreads))]
-        else:
-            a = right if axis == "right" else upv
-        x = c @ a
-        lo, hi = float(x[comp].min()), float(x[comp].max())
-        if hi - lo < min_spread_m:
-            continue
-        u = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
-        pref += (1.0 - 2.0 * np.abs(u - 0.5)) if axis == "middle" else (u if sign > 0 else 1.0 - u)
-        used += 1
-    if not used:
-        return np.ones(n)
-    return 1.0 - lam + lam * pref / used
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:

@@ -39,9 +39,9 @@ from dme.segmentation.ranking import (
     database_from_training_segments,
     segment_grid,
     sparse_grids,
-    spatial_preference,
 )
 from dme.segmentation.scenes import SceneSegmentation, part_index
+from dme.segmentation.spatial import spatial_preference
 
 
 @dataclass(frozen=True)

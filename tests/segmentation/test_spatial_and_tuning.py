@@ -20,8 +20,6 @@ from dme.segmentation.ranking import (
     database_from_training_segments,
     rank_candidates,
     score_candidates,
-    spatial_preference,
-    spatial_words,
 )
 from dme.segmentation.scenes import part_index, segment_scene, segment_scenes
 from dme.segmentation.toy import toy_scene
@@ -29,34 +27,6 @@ from dme.segmentation.tuning import TuningGrid, _groups, tune_ranking_config
 
 SENSOR = np.array([0.0, -1.0, 0.5])  # looking along +y: the user's right is +x, up is +z
 TARGET = np.array([0.0, 0.0, 0.5])
-
-
-def test_spatial_words() -> None:
-    assert spatial_words(tokenize("Turn the left knob")) == [("right", -1.0)]
-    assert spatial_words(tokenize("press the top right button")) == [("up", 1.0), ("right", 1.0)]
-    assert spatial_words(tokenize("the middle nozzle")) == [("middle", 0.0)]
-    assert spatial_words(tokenize("move it from left to right")) == []  # contradicting words cancel
-    assert spatial_words(tokenize("pull the lever")) == []
-
-
-def test_spatial_preference_orders_competitors() -> None:
-    cfg = RankingConfig(spatial_weight=0.8, spatial_ratio=0.5)
-    cents = np.array([[-0.2, 0, 0.5], [0.0, 0, 0.5], [0.2, 0, 0.5], [5.0, 0, 0.5]])
-    scores = np.array([1.0, 1.0, 1.0, 0.1])  # the far candidate does not compete (ψ < 0.5 · max)
-    left = spatial_preference(cents, scores, tokenize("the left knob"), SENSOR, TARGET, cfg)
-    np.testing.assert_allclose(left[:3], [1.0, 0.6, 0.2])
-    right = spatial_preference(cents, scores, tokenize("the right knob"), SENSOR, TARGET, cfg)
-    np.testing.assert_allclose(right[:3], [0.2, 0.6, 1.0])
-    middle = spatial_preference(cents, scores, tokenize("the middle knob"), SENSOR, TARGET, cfg)
-    assert int(np.argmax(middle)) == 1
-    top = spatial_preference(cents + np.array([[0, 0, 0.1]]) * np.arange(4)[:, None], scores,
-                             tokenize("the top knob"), SENSOR, TARGET, cfg)  # fmt: skip
-    assert int(np.argmax(top[:3])) == 2
-    # without location words, with λ = 0 or with one competitor: no effect
-    assert np.all(spatial_preference(cents, scores, tokenize("the knob"), SENSOR, TARGET, cfg) == 1.0)
-    assert np.all(spatial_preference(cents, scores, tokenize("left"), SENSOR, TARGET, PAPER_RANKING) == 1.0)
-    one = np.array([1.0, 0.1, 0.1, 0.1])
-    assert np.all(spatial_preference(cents, one, tokenize("the left knob"), SENSOR, TARGET, cfg) == 1.0)
 
 
 def test_left_and_right_words_separate_identical_knobs() -> None:
