@@ -28,6 +28,8 @@ multiplier, are ours (below).
   pointed point is given (it says where more precisely; ordering the overlapping candidates of the pointed part by
   position only picks sub-segments; with simulated pointing, ranking given segmentation was 74.7 % with the words on
   every pair and 76.9 % without any), s = 1.
+* size (:mod:`.size`, ours; ``size_sigma`` > 0): every grid cosine is multiplied by the size similarity of the
+  candidate's principal extents to the segment's, so a housing or a door does not match a button's grid.
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
   chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
   k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
@@ -65,6 +67,7 @@ from dme.language import Vocabulary
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.frames import UP
 from dme.segmentation.scenes import SceneSegmentation, part_index, segment_scenes
+from dme.segmentation.size import extents_of, size_similarity
 from dme.segmentation.spatial import spatial_preference
 
 GRID_BLOCK = 2
@@ -94,6 +97,8 @@ class RankingConfig:
     lang_weight: float = 1.0
     spatial_weight: float = 0.9  # λ of the spatial-word term (left/right/top/bottom/middle; see spatial_preference)
     spatial_ratio: float = 0.3  # candidates with ψ ≥ ratio · max ψ compete on position
+    # σ (log units) of the size similarity multiplying every grid cosine (:mod:`.size`); 0 = off (the paper)
+    size_sigma: float = 0.0
     language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
 
     def __post_init__(self) -> None:
@@ -168,13 +173,19 @@ def tfidf_matrix(vocab: Vocabulary, idf: np.ndarray, token_lists: Sequence[Seque
     return (x / np.where(norm > 0, norm, 1.0)).astype(np.float32)
 
 
-def instruction_embeddings(language: str, token_lists: Sequence[Sequence[str]]) -> np.ndarray | None:
-    """(n, 384) sentence embeddings of the instructions when ``language`` uses the encoder, else None."""
+def instruction_embeddings(
+    language: str, token_lists: Sequence[Sequence[str]], texts: Sequence[str] | None = None
+) -> np.ndarray | None:
+    """(n, 384) sentence embeddings of the instructions (of ``texts``, default the token lists joined) when
+    ``language`` uses the encoder, else None."""
     if language == "bow":
         return None
-    from dme.language_encoder import DIM, embed_tokens
+    from dme.language_encoder import DIM, embed_texts, encoder_text
 
-    return embed_tokens(list(token_lists)) if len(token_lists) else np.zeros((0, DIM), np.float32)
+    texts = [encoder_text(t) for t in token_lists] if texts is None else list(texts)
+    if len(texts) != len(token_lists):
+        raise ValueError(f"segment database: {len(texts)} texts for {len(token_lists)} instructions")
+    return embed_texts(texts) if texts else np.zeros((0, DIM), np.float32)
 
 
 def _encoder_id(language: str) -> str | None:
@@ -242,6 +253,7 @@ class SegmentDatabase:
     segment_names: tuple[str, ...] = ()  # e.g. "obj001/knob_0" (manipulable) or "obj001/cand_3"
     # (I, 384) float32 unit rows: the training instructions' sentence embeddings (config.language minilm | both)
     instruction_embeddings: np.ndarray | None = None
+    extents: np.ndarray | None = None  # (S, 3) principal extents of the segments (m), for config.size_sigma
 
     def __post_init__(self) -> None:
         s = self.grids.shape[0]
@@ -280,8 +292,10 @@ class SegmentDatabase:
         instructions: Sequence[tuple[int, Sequence[str]]],
         config: RankingConfig | None = None,
         names: Sequence[str] = (),
+        texts: Sequence[str] | None = None,
     ) -> SegmentDatabase:
-        """Build from part-frame point clouds, their manipulable flags and (segment index, tokens) instructions."""
+        """Build from part-frame point clouds, their manipulable flags and (segment index, tokens) instructions;
+        ``texts``: what the sentence encoder sees of each instruction (default: its tokens joined)."""
         vocab = Vocabulary.build(t for _, t in instructions)
         docs = np.stack([vocab.bag_of_words(t) > 0 for _, t in instructions]) if instructions else np.zeros((0, 1))
         df = docs.sum(axis=0) if len(instructions) else np.zeros(len(vocab))
@@ -296,7 +310,8 @@ class SegmentDatabase:
             idf=idf,
             config=cfg,
             segment_names=tuple(names),
-            instruction_embeddings=instruction_embeddings(cfg.language, [t for _, t in instructions]),
+            instruction_embeddings=instruction_embeddings(cfg.language, [t for _, t in instructions], texts),
+            extents=extents_of(segment_points),
         )
 
     def __len__(self) -> int:
@@ -391,6 +406,8 @@ class SegmentDatabase:
         extra = {}
         if self.instruction_embeddings is not None:
             extra["instruction_embeddings"] = self.instruction_embeddings.astype(np.float32)
+        if self.extents is not None:
+            extra["extents"] = self.extents.astype(np.float32)
         with open(path, "wb") as f:
             np.savez_compressed(
                 f,
@@ -436,6 +453,7 @@ class SegmentDatabase:
                 config=config,
                 segment_names=tuple(str(s) for s in z["segment_names"]),
                 instruction_embeddings=emb,
+                extents=z["extents"].astype(np.float64) if "extents" in z.files else None,
             )
 
 
@@ -481,6 +499,7 @@ def score_candidates(
     pointed: np.ndarray | None = None,
     grids: sparse.csr_matrix | None = None,
     features: np.ndarray | None = None,
+    extents: np.ndarray | None = None,
 ) -> RankingTerms:
     """ψ and its terms for every candidate (see the module docstring)."""
     n = len(candidates)
@@ -488,7 +507,11 @@ def score_candidates(
         z = np.zeros(0)
         return RankingTerms(z, z, z, z, z, z)
     g = candidate_grids(candidates) if grids is None else grids
-    psi_pc, psi_lang = db.psi(g, instruction_tokens)
+    sim = db.grid_similarities(g)
+    if db.config.size_sigma > 0 and db.extents is not None:
+        ext = extents_of([c.points for c in candidates]) if extents is None else extents  # type: ignore[attr-defined]
+        sim = sim * size_similarity(ext, db.extents, db.config.size_sigma)
+    psi_pc, psi_lang = db.psi_from_similarities(sim, instruction_tokens)
     cents = np.stack([np.asarray(c.points, np.float64).mean(axis=0) for c in candidates])  # type: ignore[attr-defined]
     if features is None:
         features = candidate_features(scene_points, candidates, sensor_origin)
@@ -545,10 +568,11 @@ def choose_parts_for_manual(
     grids = candidate_grids(candidates)
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     feats = candidate_features(scene_points, candidates, origin)
+    ext = extents_of([c.points for c in candidates])  # type: ignore[attr-defined]
     probs = []
     for k, tokens in enumerate(steps_tokens):
         pt = None if pointed is None else pointed[k]
-        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats).score
+        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext).score
         s = np.maximum(s, 0.0)
         total = float(s.sum())
         probs.append(s / total if total > 0 else np.full(len(s), 1.0 / len(s)))
@@ -678,6 +702,7 @@ def database_from_training_segments(
             config=cfg,
             segment_names=tuple(ts.names[i] for i in keep),
             instruction_embeddings=instruction_embeddings(cfg.language, [t for _, t in instructions]),
+            extents=extents_of([ts.points[i] for i in keep]),
         )
     fi = [k for k, o in enumerate(ts.feature_objects) if keep_obj is None or o in keep_obj]
     if fi:
