@@ -10,8 +10,10 @@ version and the SHA-256 of its weights are checked before loading.
     z = embed_texts(["open the drawer", "turn the knob clockwise"])   # (2, 384) float32, unit rows
     z = embed_tokens([tokenize("Open the drawer!")])                   # what training and serving use
 
-The text given to the encoder is always ``" ".join(tokens)`` of :func:`dme.language.tokenize` (lower case, no
-punctuation), so training, the index builder and the service see exactly the same string. The model is loaded
+The text given to the encoder is ``" ".join(tokenize(text))`` (:func:`dme.language.tokenize`: lower case, no
+punctuation, word order kept) — :func:`instruction_text` of a dataset instruction, :func:`encoder_text` of the tokens
+the service makes from a request's text — so training, the index builder and the service see exactly the same
+string. An instruction without text (a bag of words only) is encoded as its tokens joined. The model is loaded
 once per process (lazily, under a lock); embeddings are memoised per text. Torch threads are whatever the caller
 set (``torch.set_num_threads``). Cost per instruction: ``python benchmarks/bench_language_encoder.py``
 (docs/benchmarks.md, "Language encoder"). Tests: ``pytest tests/test_language_encoder.py``.
@@ -54,6 +56,15 @@ class EncoderUnavailableError(RuntimeError):
 def encoder_text(tokens: Sequence[str]) -> str:
     """The string the encoder sees for an instruction's tokens."""
     return " ".join(tokens)
+
+
+def instruction_text(instruction: Any) -> str:
+    """The encoder's string for a :class:`dme.data.types.Instruction`: its text tokenised and re-joined (the word
+    order matters to the encoder; a dataset's ``tokens`` may be a bag in vocabulary order), else its tokens."""
+    from dme.language import tokenize
+
+    text = getattr(instruction, "text", None)
+    return encoder_text(tokenize(text) if text else instruction.tokens)
 
 
 def _force_offline() -> None:

@@ -123,6 +123,7 @@ def build_segment_database(ds: Dataset, tmp: Path, language: str = "bow") -> boo
     Uses :func:`dme.segmentation.ranking.build_segment_database` (labelled parts plus the candidates of the
     training scenes, fitted feature weights); without it, or for a dataset without scenes, a database of the
     labelled parts and their instructions only (every segment manipulable, feature weights zero)."""
+    from dme.language_encoder import instruction_text
     from dme.segmentation import ranking
 
     builder = getattr(ranking, "build_segment_database", None)
@@ -130,7 +131,7 @@ def build_segment_database(ds: Dataset, tmp: Path, language: str = "bow") -> boo
         db = builder(ds, set(ds.folds), ranking.RankingConfig(language=language))
     else:
         index: dict[tuple[str, str], int] = {}
-        points, instructions = [], []
+        points, instructions, texts = [], [], []
         for pair in ds.pairs:
             if pair.part is None:
                 continue
@@ -139,12 +140,13 @@ def build_segment_database(ds: Dataset, tmp: Path, language: str = "bow") -> boo
                 index[key] = len(points)
                 points.append(pair.part.points)
             instructions.append((index[key], pair.instruction.tokens))
+            texts.append(instruction_text(pair.instruction))  # word order kept (tokens may be a bag)
         if not points:
             print("build-index: dataset has no part point clouds; no segment database", file=sys.stderr)
             return False
         names = [f"{o}/{p}" for o, p in index]
         db = ranking.SegmentDatabase.from_segments(
-            points, [True] * len(points), instructions, ranking.RankingConfig(language=language), names=names
+            points, [True] * len(points), instructions, ranking.RankingConfig(language=language), names, texts
         )
     print(f"build-index: segment database with {len(db)} segments (language {language})", file=sys.stderr)
     db.save(tmp / SEGMENTS_FILE)

@@ -228,9 +228,10 @@ class LoadedModel:
             raise TypeError(f"{self.config.method} checkpoints have no separate embeddings; use score_all")
         return self.network
 
-    def language_inputs(self, token_lists: Sequence[Sequence[str]]) -> np.ndarray:
-        """(B, lang_dim) language inputs of tokenised instructions, as the model was trained (``model.language``)."""
-        return language_inputs(self.vocab, self.config.model.language, [list(t) for t in token_lists])
+    def language_inputs(self, token_lists: Sequence[Sequence[str]], texts: Sequence[str] | None = None) -> np.ndarray:
+        """(B, lang_dim) language inputs of tokenised instructions, as the model was trained (``model.language``;
+        the encoder sees ``texts``, by default each token list joined: see :func:`dme.model.inputs.language_inputs`)."""
+        return language_inputs(self.vocab, self.config.model.language, [list(t) for t in token_lists], texts)
 
     def embed_pairs(self, pc: np.ndarray, bow: np.ndarray) -> np.ndarray:
         """(B, D_p) normalised point-cloud inputs and (B, lang_dim) language inputs (:meth:`language_inputs`: bags
@@ -281,10 +282,14 @@ class LoadedModel:
         """
         from dme.grids import coarse_grid, compact_grids
         from dme.language import tokenize
+        from dme.language_encoder import instruction_text
+
+        encoder_texts: list[str] | None = None  # keywords/tuple: the tokens joined (the service's request text)
 
         if isinstance(pair_or_points_and_tokens, Pair):
             pair = pair_or_points_and_tokens
             tokens = pair.instruction.tokens
+            encoder_texts = [instruction_text(pair.instruction)]
             if self.norm.pc_features == "coarse" or pair.part is None:
                 raw = raw_pc_feature(None, pair, self.norm.pc_features, use_scene=False)
             else:
@@ -310,7 +315,7 @@ class LoadedModel:
         if raw.size != want:
             raise ValueError(f"pair_inputs: point-cloud input has {raw.size} values, the model expects {want}")
         pc = self.norm.pc(raw.reshape(1, -1))
-        return pc, self.language_inputs([list(tokens)])
+        return pc, self.language_inputs([list(tokens)], encoder_texts)
 
 
 def load_checkpoint(directory: str | Path, precision: str = "fp32") -> LoadedModel:

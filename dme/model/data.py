@@ -28,11 +28,18 @@ import numpy as np
 import torch
 
 from dme.data.dataset import Dataset
+from dme.data.types import Instruction
 from dme.evaluation.protocol import FoldSplit
 from dme.features import training_vocabulary
 from dme.language import Vocabulary
 from dme.model.config import TrainConfig
-from dme.model.inputs import Normalization, demo_encodings, language_inputs, raw_pc_features, resolve_pc_features
+from dme.model.inputs import (
+    Normalization,
+    demo_encodings,
+    instruction_inputs,
+    raw_pc_features,
+    resolve_pc_features,
+)
 
 if TYPE_CHECKING:  # the segmentation stack (Open3D) is imported only when multiple segmentations are on
     from dme.segmentation.multiple import MultipleSegmentations
@@ -79,7 +86,7 @@ def pair_inputs_for(
     """(point-cloud, language) network inputs of dataset pairs; ``language`` is the model's ``model.language``."""
     ds = split.dataset
     pc = norm.pc(raw_pc_features(ds, pair_ids, norm.pc_features, use_scene))
-    bow = language_inputs(vocab, language, [ds.pair_by_id[p].instruction.tokens for p in pair_ids])
+    bow = instruction_inputs(vocab, language, [ds.pair_by_id[p].instruction for p in pair_ids])
     return torch.from_numpy(pc), torch.from_numpy(bow)
 
 
@@ -220,7 +227,7 @@ class _FoldExtras:
     pair_ids: list[int]  # extra pair ids of the fold's training pairs (with at least one extra demo)
     origin: dict[int, int]
     pc_raw: np.ndarray  # (n, D_p)
-    tokens: list[tuple[str, ...]]
+    instructions: list[Instruction]
     demo_index: np.ndarray  # (e,) indices into the dataset's extra demos
     cand_raw: np.ndarray  # (C, 2000) candidates of the fold's training scenes
 
@@ -245,7 +252,7 @@ def _fold_extras(
         pair_ids=[p.pair_id for p in pairs],
         origin={p.pair_id: ms.origin[p.pair_id] for p in pairs},
         pc_raw=pc_all[with_demos] if with_demos else np.zeros((0, pc_all.shape[1]), np.float32),
-        tokens=[p.instruction.tokens for p in pairs],
+        instructions=[p.instruction for p in pairs],
         demo_index=demo_index,
         cand_raw=np.asarray(cand_raw, np.float32),
     )
@@ -267,7 +274,7 @@ def build_fold_data(split: FoldSplit, cfg: TrainConfig, language: str = "bow") -
     mode = resolve_pc_features(ds, cfg.pc_features)
     pc_raw = raw_pc_features(ds, train_pairs, mode, cfg.use_scene)
     traj_raw = demo_encodings(ds)[pool]
-    tokens = [ds.pair_by_id[p].instruction.tokens for p in train_pairs]
+    instructions = [ds.pair_by_id[p].instruction for p in train_pairs]
     medoid = np.array(
         [pool_index[split.medoid([r for r in split.demos_of(p) if int(r) in pool_index])] for p in train_pairs],
         np.int64,
@@ -296,11 +303,11 @@ def build_fold_data(split: FoldSplit, cfg: TrainConfig, language: str = "bow") -
         pool = np.concatenate([pool, len(ds.demos) + e])
         pc_raw = np.concatenate([pc_raw, fx.pc_raw]).astype(np.float32)
         traj_raw = np.concatenate([traj_raw, ex.encodings[e]]).astype(np.float32)
-        tokens = tokens + fx.tokens
+        instructions = instructions + fx.instructions
         train_pairs = train_pairs + fx.pair_ids
         cand_raw = fx.cand_raw
     norm = Normalization.fit(mode, pc_raw, traj_raw, cfg.traj_standardize, cfg.pc_norm)
-    bow = language_inputs(vocab, language, tokens)
+    bow = instruction_inputs(vocab, language, instructions)
     d_med = delta[medoid]
     relevant = d_med < cfg.t_s
     irrelevant = d_med > cfg.t_d

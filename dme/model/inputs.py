@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dme.data.dataset import Dataset
-from dme.data.types import Pair, Scene
+from dme.data.types import Instruction, Pair, Scene
 from dme.grids import compact_grids, to_part_frame
 from dme.language import Vocabulary
 from dme.model.config import LANGUAGES, PC_NORMS
@@ -173,9 +173,13 @@ def language_dim(language: str, vocab_size: int) -> int:
     return {"bow": vocab_size, "minilm": DIM, "both": vocab_size + DIM}[language]
 
 
-def language_inputs(vocab: Vocabulary, language: str, token_lists: Sequence[Sequence[str]]) -> np.ndarray:
-    """(N, :func:`language_dim`) float32 language inputs of tokenised instructions: the bag of words, the sentence
-    embedding (:func:`dme.language_encoder.embed_tokens`) or both concatenated, as ``language`` says."""
+def language_inputs(
+    vocab: Vocabulary, language: str, token_lists: Sequence[Sequence[str]], texts: Sequence[str] | None = None
+) -> np.ndarray:
+    """(N, :func:`language_dim`) float32 language inputs of tokenised instructions: the bag of words of
+    ``token_lists``, the sentence embedding of ``texts`` (default: each token list joined;
+    :func:`dme.language_encoder.instruction_text` of a dataset instruction) or both concatenated, as ``language``
+    says."""
     dim = language_dim(language, len(vocab))
     if not token_lists:
         return np.zeros((0, dim), np.float32)
@@ -183,10 +187,24 @@ def language_inputs(vocab: Vocabulary, language: str, token_lists: Sequence[Sequ
     if language in ("bow", "both"):
         parts.append(bag_of_words(vocab, token_lists))
     if language in ("minilm", "both"):
-        from dme.language_encoder import embed_tokens
+        from dme.language_encoder import embed_texts, encoder_text
 
-        parts.append(embed_tokens(token_lists))
+        if texts is None:
+            texts = [encoder_text(t) for t in token_lists]
+        if len(texts) != len(token_lists):
+            raise ValueError(f"language_inputs: {len(texts)} texts for {len(token_lists)} token lists")
+        parts.append(embed_texts(list(texts)))
     return np.concatenate(parts, axis=1).astype(np.float32) if len(parts) > 1 else parts[0]
+
+
+def instruction_inputs(vocab: Vocabulary, language: str, instructions: Sequence[Instruction]) -> np.ndarray:
+    """:func:`language_inputs` of dataset instructions: bags of their ``tokens``, embeddings of their text."""
+    from dme.language_encoder import instruction_text
+
+    tokens = [i.tokens for i in instructions]
+    return language_inputs(
+        vocab, language, tokens, [instruction_text(i) for i in instructions] if language != "bow" else None
+    )
 
 
 def demo_encodings(ds: Dataset) -> np.ndarray:

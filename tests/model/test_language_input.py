@@ -169,3 +169,20 @@ def test_dme_train_selects_minilm_from_the_command_line(
     loaded = load_checkpoint(tmp_path / "m")
     assert loaded.config.model.language == "minilm" and loaded.config.model.lang_dim == DIM
     assert loaded.meta["language_encoder"] == ENCODER_ID
+
+
+def test_the_encoder_reads_the_text_in_order_when_tokens_are_a_bag() -> None:
+    """The real pack's tokens are a bag in vocabulary order; the encoder gets the text's words in order, which is
+    also what the service builds from a request's text."""
+    from dme.data.types import Instruction
+    from dme.language_encoder import embed_texts
+    from dme.model.inputs import instruction_inputs
+
+    inst = Instruction("Pull the trigger to spray.", tokens=("the", "to", "pull", "trigger", "spray"))
+    both = instruction_inputs(VOCAB, "both", [inst])
+    np.testing.assert_array_equal(both[:, : len(VOCAB)], VOCAB.bag_of_words_batch([inst.tokens]))
+    np.testing.assert_allclose(both[:, len(VOCAB) :], embed_texts(["pull the trigger to spray"]), atol=1e-6)
+    served = language_inputs(VOCAB, "both", [tokenize("Pull the trigger to spray.")])
+    np.testing.assert_allclose(both, served, atol=1e-6)
+    bag_order = embed_texts(["the to pull trigger spray"])
+    assert not np.allclose(both[:, len(VOCAB) :], bag_order, atol=1e-3)

@@ -1,7 +1,7 @@
 """dme build-index --ranking-language: the artifact's segment database uses the sentence encoder and stores the
 training instructions' embeddings with the encoder id; the default stays tf-idf.
 
-pytest tests/index_builder/test_ranking_language.py
+pytest tests/index_builder/test_build_ranking_language.py
 """
 
 from __future__ import annotations
