@@ -20,6 +20,9 @@
 | ``DME_MAX_QUEUE`` | 2 × batch max size | inference requests in flight per worker; more → 429 + ``Retry-After`` |
 | ``DME_MAX_SCENE_QUEUE`` | 4 × segmentation workers | of those, scene requests (segmentation: the slow step) |
 | ``DME_RETRY_AFTER_S`` | 1 | the ``Retry-After`` of a shed request (seconds) |
+| ``DME_WAYPOINT_SPEED_M_S`` | 0.1 | waypoint timing (``time_from_start``): translation speed, m/s |
+| ``DME_WAYPOINT_ANGULAR_SPEED_RAD_S`` | 0.5 | waypoint timing: rotation speed, rad/s |
+| ``DME_GRIPPER_CHANGE_S`` | 0.5 | waypoint timing: seconds added where the gripper state changes |
 | ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
@@ -66,6 +69,9 @@ class Settings(BaseSettings):
     max_queue: int | None = Field(None, ge=1)  # default 2 × batch_max_size (see queue_limits)
     max_scene_queue: int | None = Field(None, ge=1)  # default 4 × segmentation_workers
     retry_after_s: int = Field(1, ge=1)
+    waypoint_speed_m_s: float = Field(0.1, gt=0.0)  # service.frames.time_from_start
+    waypoint_angular_speed_rad_s: float = Field(0.5, gt=0.0)
+    gripper_change_s: float = Field(0.5, ge=0.0)
     api_key: SecretStr | None = None
     admin_api_key: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)

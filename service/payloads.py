@@ -111,6 +111,11 @@ class CloudRequest:
     frame: np.ndarray | None = None  # (4,4) part route
     sensor_origin: np.ndarray | None = None  # (3,) scene route
     payload: str = "json"  # json or the binary format name
+    rows: np.ndarray | None = None  # scene route: each point's row in the request (NaN/inf rows dropped); None: all
+    frame_id: str | None = None  # echoed in the answer
+    frame_convention: str | None = None  # scene route: z_up | optical (service.frames)
+    T_world_sensor: np.ndarray | None = None  # scene route: (4,4)
+    up: np.ndarray | None = None  # scene route: (3,)
 
 
 def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
@@ -126,14 +131,39 @@ def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
         raise RequestError(status, str(exc)) from None
 
 
-def parse_binary_cloud(body: bytes, fmt: str, max_points: int) -> np.ndarray:
+def parse_binary_cloud(body: bytes, fmt: str, max_points: int, drop_nonfinite: bool = False) -> np.ndarray:
+    return parse_binary_cloud_rows(body, fmt, max_points, drop_nonfinite)[0]
+
+
+def parse_binary_cloud_rows(
+    body: bytes, fmt: str, max_points: int, drop_nonfinite: bool = False
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """(points, the row of each in the body or None when none was dropped)."""
     from dme.segmentation.io import PointCloudError, load_point_cloud
 
     try:
-        return load_point_cloud(body, format=fmt, max_points=max_points).points
+        cloud = load_point_cloud(body, format=fmt, max_points=max_points, drop_nonfinite=drop_nonfinite)
     except PointCloudError as exc:
         status = 413 if "limit" in str(exc) else 400
         raise RequestError(status, str(exc)) from None
+    return cloud.points, cloud.rows
+
+
+def finite_rows(data: Any, what: str) -> tuple[Any, np.ndarray | None]:
+    """An organised cloud's NaN/inf rows (holes) dropped: (the finite points, their rows) — or the data as it is
+    (None) when it is not an N×3 numeric list or has no such row (validation then says what is wrong)."""
+    try:
+        arr = np.asarray(data, np.float64)
+    except (TypeError, ValueError):
+        return data, None
+    if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] == 0:
+        return data, None
+    keep = np.isfinite(arr).all(axis=1)
+    if keep.all():
+        return arr, None
+    if not keep.any():
+        raise RequestError(400, f"{what}: all {len(arr):,} points have NaN or infinite coordinates")
+    return arr[keep], np.flatnonzero(keep)
 
 
 def _numbers(value: Any, n: int, name: str) -> np.ndarray:
@@ -153,14 +183,27 @@ def _numbers(value: Any, n: int, name: str) -> np.ndarray:
     return arr
 
 
-def parse_frame(value: Any) -> np.ndarray:
-    T = _numbers(value, 16, "frame").reshape(4, 4)
+def parse_frame(value: Any, name: str = "frame") -> np.ndarray:
+    T = _numbers(value, 16, name).reshape(4, 4)
     R = T[:3, :3]
     if not np.allclose(T[3], [0, 0, 0, 1], atol=1e-6):
-        raise RequestError(422, "frame: the last row of the 4×4 transform must be [0, 0, 0, 1]")
+        raise RequestError(422, f"{name}: the last row of the 4×4 transform must be [0, 0, 0, 1]")
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
-        raise RequestError(422, "frame: the rotation block is not a proper rotation matrix")
+        raise RequestError(422, f"{name}: the rotation block is not a proper rotation matrix")
     return T
+
+
+MAX_FRAME_ID_CHARS = 256
+
+
+def parse_frame_id(value: Any) -> str | None:
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value or len(value) > MAX_FRAME_ID_CHARS or not value.isprintable():
+        raise RequestError(
+            422, f"frame_id: expected a printable string of 1..{MAX_FRAME_ID_CHARS} characters, e.g. 'camera_link'"
+        )
+    return value
 
 
 MAX_INSTRUCTION_CHARS = 1000
@@ -220,9 +263,11 @@ async def parse_cloud_request(
             raise RequestError(422, "body must be a JSON object with 'points' and 'instruction'")
         if "points" not in doc:
             raise RequestError(422, "body: missing field 'points' (a list of [x, y, z] in metres)")
-        points = parse_points(doc["points"], max_points, "points")
+        raw_points, rows = finite_rows(doc["points"], "points") if scene else (doc["points"], None)
+        points = parse_points(raw_points, max_points, "points")
         raw_instr = doc.get("steps") if scene and doc.get("steps") is not None else doc.get("instruction")
         k_value, frame_value, origin_value, payload = doc.get("k"), doc.get("frame"), doc.get("sensor_origin"), "json"
+        get: Any = doc.get
     else:
         if fmt_param is not None:
             fmt = fmt_param.lower()
@@ -240,10 +285,14 @@ async def parse_cloud_request(
         body = await read_body(request, limit, body_timeout_s)
         if not body:
             raise RequestError(400, "the body is empty; send the point cloud as the request body")
-        points = parse_binary_cloud(body, fmt, max_points)
+        points, rows = parse_binary_cloud_rows(body, fmt, max_points, drop_nonfinite=scene)
         steps = q.getlist("step")
         raw_instr = steps if scene and steps else q.get("instruction")
         k_value, frame_value, origin_value, payload = q.get("k"), q.get("frame"), q.get("sensor_origin"), fmt
+        get = q.get
+    convention, T_ws, up = (get("frame_convention"), get("T_world_sensor"), get("up")) if scene else (None,) * 3
+    if convention is not None and not isinstance(convention, str):
+        raise RequestError(422, "frame_convention: expected a string (z_up or optical)")
     if raw_instr is None:
         need = "'instruction' (or 'steps' for a manual)" if scene else "'instruction'"
         raise RequestError(422, f"missing {need}; say what to do, e.g. instruction='Pull the handle'")
@@ -258,4 +307,9 @@ async def parse_cloud_request(
         frame=None if frame_value is None else parse_frame(frame_value),
         sensor_origin=None if origin_value is None else _numbers(origin_value, 3, "sensor_origin"),
         payload=payload,
+        rows=rows,
+        frame_id=parse_frame_id(get("frame_id")),
+        frame_convention=convention,
+        T_world_sensor=None if T_ws is None else parse_frame(T_ws, "T_world_sensor"),
+        up=None if up is None else _numbers(up, 3, "up"),
     )

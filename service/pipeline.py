@@ -23,6 +23,7 @@ from dme.trajectory import transform
 from index_builder.artifact import Artifact
 from index_builder.inputs import part_inputs
 from service.batching import MicroBatcher
+from service.frames import SensorFrame, SpeedModel, time_from_start
 
 
 class Timer:
@@ -45,8 +46,13 @@ class Timer:
         }
 
 
-def waypoints_json(traj: Trajectory) -> list[dict[str, Any]]:
-    return traj.to_dicts()
+def waypoints_json(traj: Trajectory, times: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """The waypoint dicts, each with its ``time_from_start`` (seconds, :func:`service.frames.time_from_start`)."""
+    out = traj.to_dicts()
+    if times is not None:
+        for wp, t in zip(out, times.tolist(), strict=True):
+            wp["time_from_start"] = round(t, 6)
+    return out
 
 
 class HitCache:
@@ -56,10 +62,18 @@ class HitCache:
 
     MAX_SCENE = 4096  # (row, frame) entries kept; the oldest half is dropped when full
 
-    def __init__(self, artifact: Artifact) -> None:
+    def __init__(self, artifact: Artifact, speed: SpeedModel | None = None) -> None:
         self.artifact = artifact
+        self.speed = speed or SpeedModel()
         self.part: dict[int, tuple[orjson.Fragment, orjson.Fragment]] = {}
         self.scene: dict[tuple[int, bytes], orjson.Fragment] = {}
+        self.times: dict[int, np.ndarray] = {}
+
+    def waypoint_times(self, row: int) -> np.ndarray:
+        t = self.times.get(row)
+        if t is None:
+            t = self.times[row] = time_from_start(self.artifact.library.normalized_trajectory(row), self.speed)
+        return t
 
     def record(self, row: int) -> tuple[orjson.Fragment, orjson.Fragment]:
         """(source, waypoints_part) JSON of library row ``row``."""
@@ -68,7 +82,8 @@ class HitCache:
             entry = self.artifact.library.entries[row]
             source = {"object_id": entry.object_id, "part_name": entry.part_name, "instruction": entry.instruction}
             traj = self.artifact.library.normalized_trajectory(row)
-            hit = (orjson.Fragment(orjson.dumps(source)), orjson.Fragment(orjson.dumps(waypoints_json(traj))))
+            wps = waypoints_json(traj, self.waypoint_times(row))
+            hit = (orjson.Fragment(orjson.dumps(source)), orjson.Fragment(orjson.dumps(wps)))
             self.part[row] = hit
         return hit
 
@@ -77,7 +92,7 @@ class HitCache:
         hit = self.scene.get(key)
         if hit is None:
             traj = self.artifact.library.normalized_trajectory(row)
-            hit = orjson.Fragment(orjson.dumps(waypoints_json(transform(traj, frame))))
+            hit = orjson.Fragment(orjson.dumps(waypoints_json(transform(traj, frame), self.waypoint_times(row))))
             if len(self.scene) >= self.MAX_SCENE:
                 for old in list(self.scene)[: self.MAX_SCENE // 2]:
                     del self.scene[old]
@@ -85,21 +100,25 @@ class HitCache:
         return hit
 
 
-_HIT_CACHES: weakref.WeakKeyDictionary[Artifact, HitCache] = weakref.WeakKeyDictionary()
+_HIT_CACHES: weakref.WeakKeyDictionary[Artifact, dict[SpeedModel, HitCache]] = weakref.WeakKeyDictionary()
 
 
-def hit_cache(artifact: Artifact) -> HitCache:
-    cache = _HIT_CACHES.get(artifact)
+def hit_cache(artifact: Artifact, speed: SpeedModel | None = None) -> HitCache:
+    speed = speed or SpeedModel()
+    caches = _HIT_CACHES.setdefault(artifact, {})
+    cache = caches.get(speed)
     if cache is None:
-        cache = _HIT_CACHES[artifact] = HitCache(artifact)
+        cache = caches[speed] = HitCache(artifact, speed)
     return cache
 
 
-def trajectory_hits(artifact: Artifact, scores: np.ndarray, ids: np.ndarray, frame: np.ndarray) -> list[dict[str, Any]]:
+def trajectory_hits(
+    artifact: Artifact, scores: np.ndarray, ids: np.ndarray, frame: np.ndarray, speed: SpeedModel | None = None
+) -> list[dict[str, Any]]:
     """Response records of the retrieved trajectories, 15 waypoints in the part and in the scene frame (the
     waypoint lists and the source are ``orjson.Fragment``: serialise the document with :func:`dumps`)."""
     lib = artifact.library
-    cache = hit_cache(artifact)
+    cache = hit_cache(artifact, speed)
     out = []
     for s, i in zip(scores.tolist(), ids.tolist(), strict=True):
         if i < 0:
@@ -172,6 +191,8 @@ async def infer_part(
     frame: np.ndarray | None,
     timer: Timer,
     inline_max_points: int = 0,
+    speed: SpeedModel | None = None,
+    frame_id: str | None = None,
 ) -> dict[str, Any]:
     T = np.eye(4) if frame is None else frame
     scores, ids = await retrieve(
@@ -179,9 +200,10 @@ async def infer_part(
     )
     doc = {
         "instruction": instruction,
-        "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], T),
+        "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], T, speed),
         "confidence": confidence(scores),
         "transform": T.tolist(),
+        "frame_id": frame_id,
         "artifact_version": artifact.version,
     }
     timer.lap("respond")
@@ -192,10 +214,18 @@ async def infer_part(
 # ---- scene route ---------------------------------------------------------------------------------------------
 
 
-def segment_record(indices: np.ndarray, scene_points: np.ndarray, frame: np.ndarray, score: float | None) -> dict:
+def segment_record(
+    indices: np.ndarray,
+    scene_points: np.ndarray,
+    frame: np.ndarray,
+    score: float | None,
+    rows: np.ndarray | None = None,
+) -> dict:
+    """The segment in the request's terms: ``scene_points`` in the request's frame, ``frame`` mapped to it, and
+    ``rows`` (the request row of each point, when NaN/inf rows were dropped) for the point indices."""
     pts = scene_points[indices]
     return {
-        "point_indices": indices.astype(int).tolist(),
+        "point_indices": (indices if rows is None else rows[indices]).astype(int).tolist(),
         "n_points": len(indices),
         "bbox_min": pts.min(axis=0).astype(float).tolist(),
         "bbox_max": pts.max(axis=0).astype(float).tolist(),
@@ -214,12 +244,21 @@ async def infer_scene(
     k: int,
     sensor_origin: np.ndarray | None,
     timer: Timer,
+    sensor: SensorFrame | None = None,
+    rows: np.ndarray | None = None,
+    speed: SpeedModel | None = None,
 ) -> dict[str, Any]:
+    """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
+    pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`."""
     from service import segmenter
 
     loop = asyncio.get_running_loop()
-    origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, float)
-    candidates = await loop.run_in_executor(seg_executor, segmenter.candidates, points, origin)
+    sensor = sensor or SensorFrame()
+    request_points = points
+    # the sensor sits at the origin of its own frame unless told otherwise (with T_world_sensor: at T's translation)
+    origin = sensor.origin_in(np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, float))
+    points = sensor.points_in(points)
+    candidates = await loop.run_in_executor(seg_executor, segmenter.candidates, points, origin, artifact)
     timer.lap("segmentation")
     if not candidates:
         from service.payloads import RequestError
@@ -241,14 +280,21 @@ async def infer_scene(
         for stage, ms in step_timer.ms.items():
             timer.ms[stage] = timer.ms.get(stage, 0.0) + ms
         timer._last = time.perf_counter()
+        frame_out = sensor.frame_out(cand.frame)
         steps.append(
             {
                 "instruction": instruction,
-                "segment": segment_record(cand.indices, points, cand.frame, score),
-                "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], cand.frame),
+                "segment": segment_record(cand.indices, request_points, frame_out, score, rows),
+                "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], frame_out, speed),
                 "confidence": confidence(scores),
-                "transform": np.asarray(cand.frame, float).tolist(),
+                "transform": frame_out.tolist(),
             }
         )
     timer.lap("respond")
-    return {"steps": steps, "artifact_version": artifact.version, "timings_ms": timer.total()}
+    return {
+        "steps": steps,
+        "frame": sensor.describe(),
+        "frame_id": sensor.frame_id,
+        "artifact_version": artifact.version,
+        "timings_ms": timer.total(),
+    }

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from index_builder.artifact import Artifact, ModelLoader
 from service.batching import MicroBatcher
 from service.config import Settings
+from service.frames import SpeedModel
 from service.metrics import Metrics
 from service.state import ArtifactHolder
 
@@ -32,13 +33,17 @@ def pin_threads(settings: Settings) -> None:
 
 def warm_grid_kernels() -> None:
     """Compile (or load from numba's cache) the kernels of :func:`dme.grids.compact_grids` (spreading, block sums,
-    ray-traced fill) before the first request needs them (0.1–1 s cached, a few seconds cold)."""
+    ray-traced fill) and the LZF decompressor before the first request needs them (0.1–1 s cached, a few seconds
+    cold)."""
     import numpy as np
 
     from dme.grids import compact_grids
 
     rng = np.random.default_rng(0)
     compact_grids(rng.normal(0, 0.01, (50, 3)), rng.uniform(-0.2, 0.2, (2000, 3)), np.array([0.0, 0.0, -1.0]))
+    from dme.segmentation.io import lzf_decompress
+
+    lzf_decompress(b"\x00a", 1)  # PCD binary_compressed bodies (numba, cached like the grid kernels)
 
 
 def resolve_loader(spec: str) -> ModelLoader:
@@ -66,6 +71,8 @@ class Runtime:
         self.in_flight = 0  # inference requests being served (counted by the routes)
         self.scene_in_flight = 0  # of those, scene requests
         self.max_in_flight, self.max_scene_in_flight = self.settings.queue_limits()
+        s = self.settings
+        self.speed = SpeedModel(s.waypoint_speed_m_s, s.waypoint_angular_speed_rad_s, s.gripper_change_s)
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
         self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision)
         self.holder.on_swap = self._on_swap

@@ -12,6 +12,7 @@ class WaypointOut(BaseModel):
     gripper: Literal["open", "closed", "holding"]
     position: list[float]
     orientation: list[float]  # xyzw
+    time_from_start: float | None = None  # seconds (service.frames.time_from_start); inference answers only
 
 
 class SourceOut(BaseModel):
@@ -39,6 +40,7 @@ class PartInferenceOut(BaseModel):
     trajectories: list[TrajectoryHit]
     confidence: Confidence
     transform: list[list[float]]
+    frame_id: str | None = None  # the request's, echoed
     artifact_version: str
     timings_ms: dict[str, float]
 
@@ -60,8 +62,18 @@ class StepOut(BaseModel):
     transform: list[list[float]]
 
 
+class FrameOut(BaseModel):
+    """The frame every pose, box and point of the answer is in: the request's own (``id`` = its frame_id)."""
+
+    id: str | None
+    convention: str
+    T_internal_request: list[list[float]]  # the request's frame → the z-up frame the pipeline used
+
+
 class SceneInferenceOut(BaseModel):
     steps: list[StepOut]
+    frame: FrameOut
+    frame_id: str | None = None
     artifact_version: str
     timings_ms: dict[str, float]
 

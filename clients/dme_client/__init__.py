@@ -5,7 +5,7 @@ with DMEClient("http://localhost:8000") as c:
     print(c.infer("scene.ply", "Pull the handle").steps[0].best.waypoints_scene.positions)
 """
 
-from dme_client.client import AsyncDMEClient, DMEClient, encode_cloud
+from dme_client.client import AsyncDMEClient, DMEClient, SensorOptions, encode_cloud
 from dme_client.errors import (
     BadGatewayError,
     BadRequestError,
@@ -60,6 +60,7 @@ __all__ = [
     "RequestTimeoutError",
     "SceneResult",
     "Segment",
+    "SensorOptions",
     "ServiceUnavailableError",
     "StepResult",
     "TooManyRequestsError",

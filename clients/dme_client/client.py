@@ -94,6 +94,29 @@ def _params(
 
 
 @dataclass(frozen=True)
+class SensorOptions:
+    """How the scene cloud's frame relates to a z-up one (the server's ``frame_convention``, ``T_world_sensor``,
+    ``up``) and the ``frame_id`` to echo; the answer comes back in the cloud's own frame."""
+
+    frame_convention: str | None = None  # "z_up" | "optical"
+    T_world_sensor: np.ndarray | None = None  # 4×4
+    up: Sequence[float] | None = None
+    frame_id: str | None = None
+
+    def params(self) -> list[tuple[str, str]]:
+        out: list[tuple[str, str]] = []
+        if self.frame_convention is not None:
+            out.append(("frame_convention", self.frame_convention))
+        if self.T_world_sensor is not None:
+            out.append(("T_world_sensor", ",".join(repr(float(v)) for v in np.asarray(self.T_world_sensor).ravel())))
+        if self.up is not None:
+            out.append(("up", ",".join(repr(float(v)) for v in self.up)))
+        if self.frame_id is not None:
+            out.append(("frame_id", self.frame_id))
+        return out
+
+
+@dataclass(frozen=True)
 class _Req:
     method: str
     url: str
@@ -209,11 +232,12 @@ class _Base:
         k: int,
         sensor_origin: Sequence[float] | None,
         format: str | None,
+        sensor: SensorOptions | None = None,
     ) -> _Req:
         body, ctype = encode_cloud(cloud, format)
         steps = None if isinstance(instruction, str) else list(instruction)
         single = instruction if isinstance(instruction, str) else None
-        params = _params(single, steps, k, None, sensor_origin)
+        params = _params(single, steps, k, None, sensor_origin) + (sensor.params() if sensor else [])
         return _Req("POST", "/v1/infer", params, body, None, {"Content-Type": ctype})
 
     @staticmethod
@@ -283,9 +307,10 @@ class DMEClient(_Base):
         k: int = 1,
         sensor_origin: Sequence[float] | None = None,
         format: str | None = None,
+        sensor: SensorOptions | None = None,
     ) -> SceneResult:
         """Segment the scene and retrieve trajectories; a list of instructions is a manual (one step each)."""
-        return SceneResult.from_json(self._send(self._infer(scene, instruction, k, sensor_origin, format)))
+        return SceneResult.from_json(self._send(self._infer(scene, instruction, k, sensor_origin, format, sensor)))
 
     def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
         return LibraryTrajectory.from_json(self._send(self._trajectory(trajectory_id)))
@@ -366,8 +391,11 @@ class AsyncDMEClient(_Base):
         k: int = 1,
         sensor_origin: Sequence[float] | None = None,
         format: str | None = None,
+        sensor: SensorOptions | None = None,
     ) -> SceneResult:
-        return SceneResult.from_json(await self._send(self._infer(scene, instruction, k, sensor_origin, format)))
+        return SceneResult.from_json(
+            await self._send(self._infer(scene, instruction, k, sensor_origin, format, sensor))
+        )
 
     async def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
         return LibraryTrajectory.from_json(await self._send(self._trajectory(trajectory_id)))

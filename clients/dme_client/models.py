@@ -15,13 +15,16 @@ class Waypoints:
     gripper: tuple[str, ...]
     positions: np.ndarray
     orientations: np.ndarray
+    time_from_start: np.ndarray | None = None  # (n,) seconds, the server's constant-speed model (inference only)
 
     @classmethod
     def from_json(cls, items: list[dict[str, Any]]) -> Waypoints:
+        times = [w.get("time_from_start") for w in items]
         return cls(
             tuple(w["gripper"] for w in items),
             np.asarray([w["position"] for w in items], np.float64).reshape(-1, 3),
             np.asarray([w["orientation"] for w in items], np.float64).reshape(-1, 4),
+            np.asarray(times, np.float64) if items and None not in times else None,
         )
 
     def __len__(self) -> int:
@@ -132,10 +135,19 @@ class SceneResult:
     steps: list[StepResult]
     artifact_version: str
     timings_ms: dict[str, float]
+    frame_id: str | None = None  # the request's, echoed; every pose and box is in the request's frame
+    frame_convention: str = "z_up"
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> SceneResult:
-        return cls([StepResult.from_json(s) for s in d["steps"]], d["artifact_version"], dict(d["timings_ms"]))
+        frame = d.get("frame") or {}
+        return cls(
+            [StepResult.from_json(s) for s in d["steps"]],
+            d["artifact_version"],
+            dict(d["timings_ms"]),
+            d.get("frame_id"),
+            frame.get("convention", "z_up"),
+        )
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ OPERATIONS = [
     ("POST", "/v1/infer/part"),
     ("POST", "/v1/infer"),
     ("POST", "/v1/admin/reload"),
+    ("GET", "/v1/examples/{name}"),
 ]
 
 
@@ -46,6 +47,7 @@ def _raw_bytes(_ctx: object, value: object) -> dict[str, bytes]:
 
 
 SETTINGS = settings(deadline=None, suppress_health_check=list(HealthCheck), derandomize=True, database=None)
+# negative cases too (the example names are any string: nothing is schema-invalid there)
 WITH_INPUTS = {"/v1/trajectories/{trajectory_id}", "/v1/infer/part", "/v1/infer", "/v1/admin/reload"}
 CASES: dict[str, int] = {}
 # each binary format's header start, so random tails reach the parsers' header and body code

@@ -40,6 +40,12 @@ async def reload(request: Request, runtime: RuntimeDep) -> dict[str, object]:
         if not isinstance(doc, dict) or not isinstance(doc.get("artifact", path), str):
             raise HTTPException(422, "body: 'artifact' must be a path string")
         path = doc.get("artifact", path)
+        try:
+            ok = "\x00" not in path and bool(path.encode())
+        except UnicodeEncodeError:  # lone surrogates from a JSON \ud800 escape
+            ok = False
+        if not ok:
+            raise HTTPException(422, "body: 'artifact' must be a non-empty path without NUL or lone surrogates")
     old = runtime.holder.current
     try:
         new, _ = await runtime.holder.reload(path, runtime.loader_executor)

@@ -15,6 +15,7 @@ from fastapi.responses import Response
 
 from index_builder.artifact import Artifact
 from service.api.deps import check_inference_key, current_artifact
+from service.frames import CONVENTIONS, sensor_frame
 from service.payloads import CONTENT_TYPES, parse_cloud_request
 from service.pipeline import Timer, dumps, infer_part, infer_scene
 from service.runtime import Runtime
@@ -24,6 +25,7 @@ router = APIRouter(prefix="/v1", tags=["inference"])
 
 _POINTS = {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}}
 _MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
+_VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
 
 
 _BINARY_INSTRUCTION = (
@@ -38,9 +40,22 @@ def _body(scene: bool) -> dict[str, Any]:
         "instruction": {"type": "string", "minLength": 1},
         "k": {"type": "integer", "minimum": 1, "default": 1},
     }
+    props["frame_id"] = {"type": "string", "maxLength": 256, "description": "echoed in the answer (e.g. a tf frame)"}
     if scene:
+        props["points"]["description"] = "N×3 points in metres, in the sensor frame; NaN/inf rows (holes) are dropped"
         props["steps"] = {"type": "array", "items": {"type": "string", "minLength": 1}, "minItems": 1}
-        props["sensor_origin"] = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+        props["sensor_origin"] = {
+            **_VEC3,
+            "description": "camera position in the points' frame (default: the origin, or T_world_sensor's)",
+        }
+        props["frame_convention"] = {
+            "type": "string",
+            "enum": list(CONVENTIONS),
+            "default": "z_up",
+            "description": "z_up: z is up; optical: x right, y down, z forward (a camera optical frame)",
+        }
+        props["T_world_sensor"] = {**_MATRIX, "description": "sensor pose in a z-up world (4×4); not with up"}
+        props["up"] = {**_VEC3, "description": "the up direction in the sensor frame; not with T_world_sensor"}
     else:
         props["frame"] = {**_MATRIX, "description": "T_scene_part (4×4); default identity"}
     body: dict[str, Any] = {"type": "object", "properties": props, "required": ["points"]}
@@ -57,8 +72,14 @@ def _body(scene: bool) -> dict[str, Any]:
         ("k", {"type": "integer", "minimum": 1}),
         ("format", {"type": "string", "enum": sorted(set(CONTENT_TYPES.values()))}),
     ]
+    q.append(("frame_id", {"type": "string"}))
     if scene:
         q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
+        q += [
+            ("frame_convention", {"type": "string", "enum": list(CONVENTIONS)}),
+            ("T_world_sensor", {"type": "string", "description": "16 comma-separated numbers, row-major"}),
+            ("up", {"type": "string", "description": "3 comma-separated numbers"}),
+        ]
     else:
         q.append(("frame", {"type": "string", "description": "16 comma-separated numbers, row-major"}))
     params = [{"name": n, "in": "query", "required": False, "schema": sch} for n, sch in q]
@@ -108,6 +129,8 @@ async def infer_part_route(request: Request) -> Response:
             req.frame,
             timer,
             inline_max_points=runtime.inline_part_points(),
+            speed=runtime.speed,
+            frame_id=req.frame_id,
         )
     finally:
         runtime.in_flight -= 1
@@ -141,6 +164,9 @@ async def infer_scene_route(request: Request) -> Response:
             req.k,
             req.sensor_origin,
             timer,
+            sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
+            req.rows,
+            runtime.speed,
         )
     finally:
         runtime.in_flight -= 1
