@@ -66,6 +66,8 @@ def test_joint_states_closed_first_and_in_range() -> None:
     for s in states[1:]:
         assert any(v != 0.0 for v in s.values())
         assert all(-0.16 <= v <= 0.0 for v in s.values())
+    many = joint_states(spec, 12, seed=1)
+    assert len({tuple(s.values()) for s in many}) == 12  # no mix repeats while unused ones are left (26 exist)
     one = joint_states(OBJECTS["faucet"], 3, seed=0)
     assert [s["knob_Joint_1"] for s in one] == [0.0, 1.2, 0.6]
 

@@ -98,7 +98,7 @@ def _box_mesh(lo: Sequence[float], hi: Sequence[float]) -> tuple[np.ndarray, np.
 
 def joint_states(spec: ObjectSpec, n: int, seed: int) -> list[dict[str, float]]:
     """``n`` articulation states: the first all closed; a one-joint object then open and half-open; else a seeded
-    mix of closed / half-open / open per joint with at least one joint not closed."""
+    mix of closed / half-open / open per joint with at least one joint not closed, each mix used once."""
     joints: dict[str, PartSpec] = {}
     for p in spec.parts:
         joints.setdefault(p.joint, p)
@@ -109,12 +109,14 @@ def joint_states(spec: ObjectSpec, n: int, seed: int) -> list[dict[str, float]]:
             fracs = [0.0] * len(joints)
         elif len(joints) == 1 and k <= 2:
             fracs = [1.0 if k == 1 else 0.5]
+        elif len(joints) == 1:
+            fracs = [float(rng.uniform(0.2, 1.0))]
         else:
-            fracs = [0.0] * len(joints)
-            while not any(fracs):
-                fracs = list(rng.choice([0.0, 0.5, 1.0], size=len(joints), p=[0.35, 0.3, 0.35]))
-            if len(joints) == 1:
-                fracs = [float(rng.uniform(0.2, 1.0))]
+            earlier = [[round((st[j] - p.closed) / (p.open - p.closed), 6) for j, p in joints.items()] for st in out]
+            for _ in range(50):  # not all closed, and (while there are unused mixes) not a state seen before
+                fracs = [float(f) for f in rng.choice([0.0, 0.5, 1.0], size=len(joints), p=[0.35, 0.3, 0.35])]
+                if any(fracs) and fracs not in earlier:
+                    break
         out.append(
             {j: float(p.closed + f * (p.open - p.closed)) for (j, p), f in zip(joints.items(), fracs, strict=True)}
         )
