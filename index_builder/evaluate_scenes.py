@@ -90,7 +90,7 @@ def evaluate_scene(
     points, origin = scene.points, np.asarray(scene.sensor_origin, np.float64)
     t_all = time.perf_counter()
     t0 = time.perf_counter()
-    cands = scene_path.segment(points, origin, threads=threads)
+    cands = scene_path.segment(points, origin, threads=threads, artifact=artifact)
     seg_ms = _ms(t0)
     texts = [ins.text for ins in scene.instructions]
     t0 = time.perf_counter()

@@ -29,11 +29,17 @@ class NoSegmentDatabaseError(ArtifactError):
     """The artifact was built without segments, so it cannot rank the candidates of a scene."""
 
 
-def segment(points: np.ndarray, sensor_origin: np.ndarray, threads: int = 1) -> list[Any]:
-    """Part candidates of a scene cloud (metres, sensor frame), the service's segmentation settings."""
+def segment(
+    points: np.ndarray, sensor_origin: np.ndarray, threads: int = 1, artifact: Artifact | None = None
+) -> list[Any]:
+    """Part candidates of a scene cloud (metres, sensor frame) with the segmentation the artifact's segment
+    database was built with (the candidates it ranks must come from the same one; the default for an artifact
+    without it)."""
     from dme.segmentation.candidates import SegmentationConfig, generate_candidates
 
-    cfg = replace(SegmentationConfig(), threads=max(1, int(threads)), max_points=max(len(points), 1))
+    db = None if artifact is None else artifact.segments
+    base = db.segmentation if db is not None and db.segmentation is not None else SegmentationConfig()
+    cfg = replace(base, threads=max(1, int(threads)), max_points=max(len(points), 1))
     return generate_candidates(points, sensor_origin=sensor_origin, config=cfg).candidates
 
 

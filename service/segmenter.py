@@ -21,8 +21,8 @@ def configure(threads: int) -> None:
     _THREADS = max(1, int(threads))
 
 
-def candidates(points: np.ndarray, sensor_origin: np.ndarray) -> list[Any]:
-    return scene_path.segment(points, sensor_origin, threads=_THREADS)
+def candidates(points: np.ndarray, sensor_origin: np.ndarray, artifact: Any = None) -> list[Any]:
+    return scene_path.segment(points, sensor_origin, threads=_THREADS, artifact=artifact)
 
 
 def choose(

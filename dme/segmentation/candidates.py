@@ -111,6 +111,23 @@ class SegmentationConfig:
     user_right: tuple[float, float, float] | None = None  # None: from the view direction
 
 
+def segmentation_config_from_dict(d: dict) -> SegmentationConfig:
+    """The inverse of ``dataclasses.asdict`` of a :class:`SegmentationConfig` (as stored in JSON); keys missing
+    from ``d`` take their defaults, unknown keys are refused."""
+    d = dict(d)
+    unknown = set(d) - set(SegmentationConfig.__dataclass_fields__)
+    if unknown:
+        raise ValueError(f"segmentation config: unknown keys {sorted(unknown)}")
+    if "scales" in d:
+        d["scales"] = tuple(ScaleParams(**s) for s in d["scales"])
+    if "panel" in d:
+        d["panel"] = PanelConfig(**d["panel"])
+    for k in ("up", "user_right"):
+        if d.get(k) is not None:
+            d[k] = tuple(float(v) for v in d[k])
+    return SegmentationConfig(**d)
+
+
 @dataclass(frozen=True, eq=False)
 class Candidate:
     """One part candidate: rows of the input cloud, their points (scene frame) and the part frame T_scene_part."""

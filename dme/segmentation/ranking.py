@@ -64,7 +64,7 @@ from dme.data.dataset import Dataset
 from dme.data.types import Pair
 from dme.grids import CELL_M, HALF_EXTENT_M, N_CELLS, GridConfig, spread_kernel_1d
 from dme.language import Vocabulary
-from dme.segmentation.candidates import SegmentationConfig
+from dme.segmentation.candidates import SegmentationConfig, segmentation_config_from_dict
 from dme.segmentation.frames import UP
 from dme.segmentation.scenes import SceneSegmentation, part_index, segment_scenes
 from dme.segmentation.size import extents_of, size_similarity
@@ -254,6 +254,8 @@ class SegmentDatabase:
     # (I, 384) float32 unit rows: the training instructions' sentence embeddings (config.language minilm | both)
     instruction_embeddings: np.ndarray | None = None
     extents: np.ndarray | None = None  # (S, 3) principal extents of the segments (m), for config.size_sigma
+    # the segmentation the training candidates came from, and so the one a scene to rank must be segmented with
+    segmentation: SegmentationConfig | None = None
 
     def __post_init__(self) -> None:
         s = self.grids.shape[0]
@@ -402,6 +404,7 @@ class SegmentDatabase:
             "vocab": json.loads(self.vocab.to_json()),
             "format": 1,
             "language_encoder": _encoder_id(self.config.language),
+            "segmentation": None if self.segmentation is None else asdict(self.segmentation),
         }
         extra = {}
         if self.instruction_embeddings is not None:
@@ -454,6 +457,9 @@ class SegmentDatabase:
                 segment_names=tuple(str(s) for s in z["segment_names"]),
                 instruction_embeddings=emb,
                 extents=z["extents"].astype(np.float64) if "extents" in z.files else None,
+                segmentation=None
+                if meta.get("segmentation") is None
+                else segmentation_config_from_dict(meta["segmentation"]),
             )
 
 
@@ -743,7 +749,9 @@ def build_segment_database(
     )  # fmt: skip
     if tune is not None:
         cfg, _ = tune(ds, objs, segs, cfg, training_segments=ts, progress=progress)
-    return database_from_training_segments(ts, cfg)
+    db = database_from_training_segments(ts, cfg)
+    db.segmentation = seg_config or SegmentationConfig()
+    return db
 
 
 def candidate_features(

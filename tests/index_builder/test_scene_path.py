@@ -59,3 +59,26 @@ def test_without_segment_database_is_refused(setup) -> None:  # type: ignore[no-
     scene = setup["scene"]
     with pytest.raises(scene_path.NoSegmentDatabaseError, match="no segment database"):
         scene_path.choose(setup["without"], setup["cands"], scene.points, scene.sensor_origin, ["Pull the handle"])
+
+
+def test_segmentation_follows_the_segment_database(setup) -> None:  # type: ignore[no-untyped-def]
+    """An artifact whose database was built with another segmentation segments scenes with that one."""
+    from dataclasses import replace
+
+    from dme.segmentation.candidates import SegmentationConfig, generate_candidates
+    from dme.segmentation.ranking import SegmentDatabase
+
+    art, scene = setup["with"], setup["scene"]
+    plain = scene_path.segment(scene.points, scene.sensor_origin, artifact=art)
+    assert [len(c) for c in plain] == [len(c) for c in setup["cands"]]  # the default segmentation
+    other = replace(SegmentationConfig(), voxel_size=0.006, panels=True)
+    path = setup["root"] / "segments-other.npz"
+    replace(art.segments, segmentation=other).save(path)
+    db = SegmentDatabase.load(path)
+    assert db.segmentation == other
+    got = scene_path.segment(scene.points, scene.sensor_origin, artifact=replace(art, segments=db))
+    want = generate_candidates(
+        scene.points, scene.sensor_origin, replace(other, threads=1, max_points=len(scene.points))
+    )
+    assert [len(c) for c in got] == [len(c) for c in want.candidates]
+    assert [len(c) for c in got] != [len(c) for c in plain]
