@@ -109,6 +109,8 @@ def test_every_new_part_kind_and_motion_appears(medium) -> None:
                     motions.add(m)
     assert motions >= set(HOUSEHOLD_MOTIONS), set(HOUSEHOLD_MOTIONS) - motions
     assert len({p.object_id for p in medium.pairs if p.part.category in ("drawer", "knob")}) >= 10
+    normals = {tuple(np.round(p.part.frame[:3, 2]).astype(int)) for p in medium.pairs if p.part.category == "button"}
+    assert {(0, -1, 0), (0, 0, 1)} <= normals  # buttons on fronts and on tops
     # several alike parts on one object are common
     per_object: dict[tuple[str, str], int] = {}
     for p in medium.pairs:
@@ -336,9 +338,11 @@ def test_load_dataset_knows_household() -> None:
         load_dataset("synthetic", world="household")
 
 
-# kinds dme.motion may read off an expert whose label says otherwise: a door pushed shut from wide open swings
-# mostly sideways (or, hinged below, up); a lifting sash moves up
-GEOMETRY_ALSO = {"door_push_closed": {"slide", "lift"}, "door_pull_open": {"slide"}, "sash_slide_up": {"lift"}}
+# kinds dme.motion may read off an expert whose label says otherwise: a door already wide open, pulled further,
+# swings mostly sideways; a lifting sash moves up. Pushes shut with closed fingers (drawers, doors) go in along the
+# normal and back out, which a reader of the geometry may call a (long) press: they are left out here, their
+# direction is checked by test_each_household_expert_moves_the_way_its_kind_says.
+GEOMETRY_ALSO = {"door_pull_open": {"slide"}, "sash_slide_up": {"lift"}}
 
 
 def test_dme_motion_reads_the_recorded_kind_off_the_experts(medium) -> None:
@@ -351,6 +355,8 @@ def test_dme_motion_reads_the_recorded_kind_off_the_experts(medium) -> None:
     for p in medium.pairs:
         if medium.scenes[p.object_id].kind not in HOUSEHOLD_KINDS or p.part.category == "switch":
             continue
+        if MOTION_KIND[str(p.motion)] == "push":
+            continue
         e = medium.demos[medium.expert_of[p.pair_id]].trajectory
         got = motion_kind(transform(e, p.part.frame), p.part.frame)
         want = {MOTION_KIND[str(p.motion)]} | GEOMETRY_ALSO.get(str(p.motion), set())
@@ -358,4 +364,4 @@ def test_dme_motion_reads_the_recorded_kind_off_the_experts(medium) -> None:
         hit += got in want
         if str(p.motion) not in GEOMETRY_ALSO:
             assert got in want, (p.motion, got)
-    assert n > 100 and hit == n
+    assert n > 80 and hit == n

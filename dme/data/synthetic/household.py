@@ -751,6 +751,8 @@ def _kettle_or_pot(b: _Builder, oid: str, kind: str) -> HouseholdModel:
         params = {"lift": rng.uniform(0.1, 0.2)}
         _vecs(params, g=np.array([0, 0, standoff]), b=axis)
         b.part("carry handle", "loop" if pot else "upright", mount, R, [s * r, 0, support + v], hp, params)
+    if not pot and rng.random() < 0.6:  # the lid-release button on top, on the handle's side
+        _button_at(b, "top", R_TOP, np.array([sides[0][2] * r * 0.6, 0, support + h]))
     if not pot and rng.random() < 0.6:
         prims, params = _switch(rng, "rocker", bool(rng.random() < 0.5))
         params["state_up"] = float(params["tilt"] > 0)
@@ -778,9 +780,9 @@ HOUSEHOLD_KINDS = {
     "microwave oven": (_microwave, 1.2),
     "safe": (_safe, 0.8),
     "dishwasher": (_dishwasher, 0.8),
-    "kitchen tap": (_mixer_tap, 1.2),
-    "basin taps": (_basin_taps, 1.0),
-    "sliding window": (_sliding, 1.0),
+    "kitchen tap": (_mixer_tap, 2.0),
+    "basin taps": (_basin_taps, 1.3),
+    "sliding window": (_sliding, 1.3),
     "wardrobe": (_sliding, 0.7),
     "wall switches": (_switch_plate, 0.8),
     "kettle": (_kettle_or_pot, 0.8),
