@@ -342,6 +342,10 @@ def load_checkpoint(directory: str | Path, precision: str = "fp32") -> LoadedMod
             f"{path}: trained with language encoder {meta.get('language_encoder')!r}, this code has {encoder!r} "
             f"(model.language={language})"
         )
+    if encoder is not None:  # load the encoder now (checked, ~10 s) rather than on the first request
+        from dme.language_encoder import get_encoder
+
+        get_encoder()
     net = _build_network(config)
     net.load_state_dict(load_file(str(path / "model.safetensors")), strict=True)
     net.eval()
