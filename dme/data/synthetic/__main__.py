@@ -2,6 +2,7 @@
 
 python -m dme.data.synthetic                       # default config
 python -m dme.data.synthetic --n-objects 15 --points 8000 --seed 1
+python -m dme.data.synthetic --world household --no-dtw   # the household world: timing, motions and kinds
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import time
 
 import numpy as np
 
-from dme.data.synthetic import SyntheticConfig, generate
+from dme.data.synthetic import WORLDS, SyntheticConfig, generate
 
 
 def dtw_statistics(ds, n_random: int = 3000, seed: int = 0) -> dict[str, dict[str, float]]:  # type: ignore[no-untyped-def]
@@ -79,12 +80,14 @@ def main() -> None:
     ap.add_argument("--n-objects", type=int, default=115)
     ap.add_argument("--points", type=int, default=30000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--world", choices=WORLDS, default="robobarista")
     ap.add_argument("--no-dtw", action="store_true")
     ap.add_argument("--baselines", action="store_true")
     args = ap.parse_args()
     t0 = time.time()
     ds = generate(
-        SyntheticConfig(seed=args.seed, n_objects=args.n_objects, points_per_scene=args.points), progress=True
+        SyntheticConfig(seed=args.seed, n_objects=args.n_objects, points_per_scene=args.points, world=args.world),
+        progress=True,
     )
     print(f"generated in {time.time() - t0:.1f} s: {ds.summary()}")
     print("content hash", ds.content_hash)
@@ -92,6 +95,15 @@ def main() -> None:
     for p in ds.pairs:
         motions[p.motion or "?"] = motions.get(p.motion or "?", 0) + 1
     print("motions", dict(sorted(motions.items())))
+    kinds: dict[str, int] = {}
+    for k in ds.extras["motion_kinds"].values():
+        kinds[str(k)] = kinds.get(str(k), 0) + 1
+    print("motion kinds", dict(sorted(kinds.items())))
+    bg = [float(np.mean(s.labels == -2)) for s in ds.scenes.values()]
+    print(
+        f"background share of the scene points: median {np.median(bg):.2f}, 5-95 % {np.percentile(bg, 5):.2f}-"
+        f"{np.percentile(bg, 95):.2f}"
+    )
     if not args.no_dtw:
         for k, v in dtw_statistics(ds).items():
             print(f"DTW-MT {k}: n={v['n']} median={v['median']:.2f} <10: {100 * v['lt10']:.1f}% mean={v['mean']:.2f}")
