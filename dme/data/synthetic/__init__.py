@@ -234,7 +234,8 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
         for g, group in enumerate(_manual_groups(lrng, order)):
             manuals.append(Manual(f"{oid}:manual{g + 1}", oid, tuple(pair_of_part[j] for j in group)))
         if progress and (i + 1) % 20 == 0:
-            print(f"{cfg.world}: {i + 1}/{cfg.n_objects} objects, {time.time() - t0:.1f} s", flush=True)
+            label = "household" if household else "synthetic"
+            print(f"{label}: {i + 1}/{cfg.n_objects} objects, {time.time() - t0:.1f} s", flush=True)
     frng = np.random.default_rng([seed, 99])
     perm = frng.permutation(cfg.n_objects)
     folds = {object_ids[int(o)]: int(r % N_FOLDS) + 1 for r, o in enumerate(perm)}
