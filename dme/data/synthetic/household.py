@@ -397,7 +397,7 @@ def _fridge(b: _Builder, oid: str, kind: str) -> HouseholdModel:
     return b.model(oid, kind, 0.0, cam_dz=(0.0, 0.35))
 
 
-def _knob_row(b: _Builder, n: int, face_R: np.ndarray, center: np.ndarray, span: float, mount: str, tags: bool) -> None:
+def _knob_row(b: _Builder, n: int, face_R: np.ndarray, center: np.ndarray, span: float, mount: str) -> None:
     rng = b.rng
     bar = rng.random() < 0.6
     for i in range(n):
@@ -407,7 +407,6 @@ def _knob_row(b: _Builder, n: int, face_R: np.ndarray, center: np.ndarray, span:
             v = "bar_cw" if rng.random() < 0.5 else "bar_ccw"
         prims, params = _knob(rng, v)
         b.part("knob", v, mount, face_R, center + face_R[:, 0] * u, prims, params)
-    del tags
 
 
 def _range_cooker(b: _Builder, oid: str, kind: str) -> HouseholdModel:
@@ -432,7 +431,7 @@ def _range_cooker(b: _Builder, oid: str, kind: str) -> HouseholdModel:
         for sy in (-1, 1):
             b.body.append(cylinder([sx * w / 4, sy * d / 5, h + 0.01], [0, 0, 1], rng.uniform(0.04, 0.06), 0.012, -1))
     n = int(rng.integers(3, 6))
-    _knob_row(b, n, R_FRONT, np.array([0, front_y, oven_top + panel_h / 2]), w * rng.uniform(0.55, 0.8), "front", False)
+    _knob_row(b, n, R_FRONT, np.array([0, front_y, oven_top + panel_h / 2]), w * rng.uniform(0.55, 0.8), "front")
     b.room(w / 2, d / 2 + 0.02, neighbours=(d, h))
     return b.model(oid, kind, 0.0)
 
@@ -450,10 +449,10 @@ def _hob(b: _Builder, oid: str, kind: str) -> HouseholdModel:
             )
     n = int(rng.integers(3, 6))
     if rng.random() < 0.5:  # knobs on the top, along the front edge
-        _knob_row(b, n, R_TOP, np.array([0, -d / 2 + 0.05, top + 0.008]), w * rng.uniform(0.5, 0.8), "top", False)
+        _knob_row(b, n, R_TOP, np.array([0, -d / 2 + 0.05, top + 0.008]), w * rng.uniform(0.5, 0.8), "top")
     else:  # on a front fascia below the counter edge
         b.body.append(box([0, -d / 2 - 0.06, top - 0.04], (w / 2, 0.006, 0.035), -1))
-        _knob_row(b, n, R_FRONT, np.array([0, -d / 2 - 0.066, top - 0.04]), w * rng.uniform(0.5, 0.8), "front", False)
+        _knob_row(b, n, R_FRONT, np.array([0, -d / 2 - 0.066, top - 0.04]), w * rng.uniform(0.5, 0.8), "front")
     b.room(w / 2, d / 2 + 0.1)
     return b.model(oid, kind, top, cam_dz=(0.3, 0.6))
 
@@ -626,7 +625,7 @@ def _sliding(b: _Builder, oid: str, kind: str) -> HouseholdModel:
         z0, depth, lift = 0.05, rng.uniform(0.55, 0.62), False
         b.body.append(box([0, depth / 2, z0 + h / 2], (w / 2, depth / 2 - 0.06, h / 2), -1))  # carcass behind
     f = rng.uniform(0.04, 0.07)
-    fy = -0.0 if window else 0.0
+    fy = 0.0  # the frame's front plane
     for c, hh in (
         ([0, fy + 0.03, z0 + h + f / 2], (w / 2 + f, 0.03, f / 2)),
         ([0, fy + 0.03, z0 - f / 2], (w / 2 + f, 0.03, f / 2)),
