@@ -56,6 +56,8 @@ class BuildConfig:
     segments: bool = True  # build the training-segment database when dme.segmentation provides one
     # the part ranking's instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (RankingConfig)
     ranking_language: str = "bow"
+    segmentation: dict[str, Any] = field(default_factory=dict)  # SegmentationConfig settings (recorded in the db)
+    ranking: dict[str, Any] = field(default_factory=dict)  # RankingConfig settings besides the language
 
 
 DISTRIBUTION_ALIASES = {"open3d": ("open3d-cpu",)}  # the Docker image installs the CPU-only build
@@ -115,20 +117,34 @@ def pair_queries(model: Any, ds: Dataset, limit: int = 2000) -> np.ndarray:
     return np.asarray(model.embed_pairs(np.stack(pcs), np.stack(bows)), np.float32)
 
 
-def build_segment_database(ds: Dataset, tmp: Path, language: str = "bow") -> bool:
+def build_segment_database(
+    ds: Dataset,
+    tmp: Path,
+    language: str = "bow",
+    segmentation: dict[str, Any] | None = None,
+    ranking_settings: dict[str, Any] | None = None,
+) -> bool:
     """Write the training-segment database (every object of the dataset) to ``tmp/segments.npz``; ``language`` is
     its instruction similarity (``RankingConfig.language``: with minilm or both the training instructions' sentence
     embeddings are stored in the file, with the encoder's id).
 
     Uses :func:`dme.segmentation.ranking.build_segment_database` (labelled parts plus the candidates of the
     training scenes, fitted feature weights); without it, or for a dataset without scenes, a database of the
-    labelled parts and their instructions only (every segment manipulable, feature weights zero)."""
+    labelled parts and their instructions only (every segment manipulable, feature weights zero). ``segmentation``
+    and ``ranking_settings``: settings of ``SegmentationConfig`` and ``RankingConfig`` (the database records both,
+    so the service segments and ranks scenes as its training candidates were)."""
     from dme.language_encoder import instruction_text
     from dme.segmentation import ranking
+    from dme.segmentation.candidates import segmentation_config_from_dict
 
+    try:
+        seg_config = segmentation_config_from_dict(segmentation or {})
+        rank_config = ranking.RankingConfig(**{**(ranking_settings or {}), "language": language})
+    except (TypeError, ValueError) as exc:
+        raise ArtifactError(f"segmentation/ranking settings: {exc}") from None
     builder = getattr(ranking, "build_segment_database", None)
     if builder is not None and ds.scenes:
-        db = builder(ds, set(ds.folds), ranking.RankingConfig(language=language))
+        db = builder(ds, set(ds.folds), rank_config, seg_config)
     else:
         index: dict[tuple[str, str], int] = {}
         points, instructions, texts = [], [], []
@@ -146,8 +162,9 @@ def build_segment_database(ds: Dataset, tmp: Path, language: str = "bow") -> boo
             return False
         names = [f"{o}/{p}" for o, p in index]
         db = ranking.SegmentDatabase.from_segments(
-            points, [True] * len(points), instructions, ranking.RankingConfig(language=language), names, texts
+            points, [True] * len(points), instructions, rank_config, names, texts
         )
+    db.segmentation = seg_config  # the service segments scenes with the settings asked for
     print(f"build-index: segment database with {len(db)} segments (language {language})", file=sys.stderr)
     db.save(tmp / SEGMENTS_FILE)
     return True
@@ -196,7 +213,9 @@ def build_artifact(
         library.save(tmp)
         faiss.write_index(index, str(tmp / INDEX_FILE))
         shutil.copytree(ckpt, tmp / MODEL_DIR)
-        has_segments = config.segments and build_segment_database(ds, tmp, config.ranking_language)
+        has_segments = config.segments and build_segment_database(
+            ds, tmp, config.ranking_language, config.segmentation, config.ranking
+        )
         cfg = asdict(config)
         cfg["index"] = config.index.to_json()
         info = {

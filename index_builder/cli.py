@@ -46,6 +46,21 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="the part ranking's instruction similarity: bow = tf-idf (default), minilm = the sentence encoder "
         "(its embeddings of the training instructions are stored in segments.npz), both = the mean of the two",
     )
+    parser.add_argument(
+        "--segmentation",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="segmentation setting (dme.segmentation.candidates.SegmentationConfig), e.g. --segmentation panels=true;"
+        " recorded in segments.npz, so the service segments scenes the same way",
+    )
+    parser.add_argument(
+        "--ranking",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="ranking setting (dme.segmentation.ranking.RankingConfig), e.g. --ranking size_sigma=0.5",
+    )
     return parser
 
 
@@ -63,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         segments=not args.no_segments,
         ranking_language=args.ranking_language,
+        segmentation=parse_key_values(args.segmentation, "--segmentation"),
+        ranking=parse_key_values(args.ranking, "--ranking"),
     )
     try:
         manifest = build_artifact(config, args.out)
