@@ -4,17 +4,15 @@
 * ``ivf`` — ``IndexIVFFlat`` with ``nlist`` lists, searched with ``nprobe``; needs training.
 * ``hnsw`` — ``IndexHNSWFlat`` with ``efSearch``; cannot delete.
 
-Both approximate kinds search the standard MIPS→L2 reduction: the embeddings are not normalised (norms 2.2 / 5.4 /
-16.7 at the 1 / 50 / 99 % points for the default checkpoint), and coarse-quantiser or graph search under the inner
-product itself is poor — measured on 10⁵ trajectory embeddings of the default checkpoint, recall@1 of IVF
-(nprobe 16) 0.19 under the inner product vs 0.98 with the reduction; HNSW on 2·10⁴ random-network embeddings
-0.04 vs 0.78. Library vectors get an extra coordinate √(max‖x‖² − ‖x‖²), queries a 0
-(``RemapDimensionsTransform`` in an ``IndexPreTransform``), and the L2 nearest neighbour is then the maximum
-inner product. Their distances are L2, so :func:`exact_scores` re-scores the returned ids (the service does).
+Both approximate kinds search the standard MIPS→L2 reduction: the embeddings are not normalised, and
+coarse-quantiser or graph search under the inner product itself has poor recall (docs/benchmarks.md, "Library
+growth"). Library vectors get an extra coordinate √(max‖x‖² − ‖x‖²), queries a 0 (``RemapDimensionsTransform`` in an
+``IndexPreTransform``), and the L2 nearest neighbour is then the maximum inner product. Their distances are L2, so
+:func:`exact_scores` re-scores the returned ids (the service does).
 
-Approximate indexes are only offered with their recall@1 against the exact index measured
-(:func:`recall_at_1`). Search parameters are fixed on the index when it is built: the service never mutates
-an index it serves (concurrent searches with different settings would race); a new setting means a new artifact.
+Approximate indexes are only offered with their recall@1 against the exact index (:func:`recall_at_1`), computed
+when they are built. Search parameters are fixed on the index when it is built: the service never mutates an index
+it serves (concurrent searches with different settings would race); a new setting means a new artifact.
 """
 
 from __future__ import annotations

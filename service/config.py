@@ -34,8 +34,8 @@
 precision the CPU or the model cannot run refuses the artifact (``/readyz`` says why), never a silent fallback.
 ``/v1/index`` shows the precision in use. Agreement with fp32 and speed: docs/benchmarks.md, "Inference speed".
 
-(**) ≈ 0.25–2.5 ms for such a part, less than handing it to a thread (and taking the GIL back) costs; larger
-parts and scene steps use the worker threads; 0 = always the threads.
+(**) a small part's inputs cost less than handing them to a thread (and taking the GIL back) does
+(docs/benchmarks.md, "Service load"); larger parts and scene steps use the worker threads; 0 = always the threads.
 """
 
 from __future__ import annotations

@@ -26,8 +26,7 @@ multiplier, are ours (below).
   top / bottom / middle); the candidates within ``spatial_ratio`` of the best ψ are ordered along the user's right
   (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words, or when a
   pointed point is given (it says where more precisely; ordering the overlapping candidates of the pointed part by
-  position only picks sub-segments; with simulated pointing, ranking given segmentation was 74.7 % with the words on
-  every pair and 76.9 % without any), s = 1.
+  position only picks sub-segments: with simulated pointing the words lower ranking given segmentation), s = 1.
 * size (:mod:`.size`, ours; ``size_sigma`` > 0): every grid cosine is multiplied by the size similarity of the
   candidate's principal extents to the segment's, so a housing or a door does not match a button's grid.
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
@@ -36,8 +35,8 @@ multiplier, are ours (below).
 
 Grids: the full 100³ grid of the paper (``dme.grids.full_grid`` of the part alone, no context cells: candidates
 and training segments are compared on their own shape), averaged over 2×2×2 blocks to 50³ (0.5 cm) — the grid is
-smooth at that scale (spread kernel exp(−d/1 cell)); cosines of similar shapes come out ~0.03 higher than on the
-100³ grid (measured, tested within 0.06), at 1/8 of the memory — stored sparse (CSR,
+smooth at that scale (spread kernel exp(−d/1 cell)); cosines of similar shapes stay close to the 100³ grid's
+(``tests/segmentation/test_ranking.py`` bounds the difference), at 1/8 of the memory — stored sparse (CSR,
 values < 1e-3 of the maximum dropped, float16 on disk), rows L2-normalised, so all cosines are one sparse matrix
 product. Language (``RankingConfig.language``): ``bow`` — tf-idf weighted bag of words over the training vocabulary
 (``<unk>`` ignored), L2-normalised; ``minilm`` — the cosine of the sentence embeddings of
