@@ -21,7 +21,11 @@ fi
 rm -rf "$work/dist" "$work/run"
 mkdir -p "$work/dist" "$work/run"
 echo "wheel-smoke: building the wheel" >&2
-.venv/bin/python -m pip wheel -q --no-deps --no-build-isolation -w "$work/dist" . >/dev/null
+# from a copy of the packaged sources: setuptools' build/ of an earlier run must not leak stale modules into it
+rm -rf "$work/src" && mkdir -p "$work/src"
+cp -r pyproject.toml README.md dme index_builder service "$work/src/"
+find "$work/src" -name __pycache__ -prune -exec rm -rf {} +
+.venv/bin/python -m pip wheel -q --no-deps --no-build-isolation -w "$work/dist" "$work/src" >/dev/null
 wheel=$(ls "$work"/dist/dme-*.whl)
 echo "wheel-smoke: $(basename "$wheel")" >&2
 

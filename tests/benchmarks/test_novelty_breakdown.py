@@ -1,5 +1,5 @@
 """benchmarks/novelty_breakdown.py: the nearest-training-pair similarities against a loop reference, and the
-bucket labels (the script's whole runs, on the real pack and synthetic reports, are in docs/results.md).
+bucket labels (the script's whole runs, on the real pack and synthetic reports, are in docs/history/results.md).
 
 pytest tests/benchmarks/test_novelty_breakdown.py
 """
