@@ -99,7 +99,8 @@ def default_comparisons(methods: dict[str, MethodResult]) -> list[PairedTest]:
             out.append(paired_test(methods[name], methods[base]))
         if baselines:
             best = max(baselines, key=lambda n: methods[n].aggregate("accuracy")[0])
-            out.append(paired_test(methods[name], methods[best]))
+            if best != base:  # "lang-nn model.language=minilm": its base may be the best baseline, compared above
+                out.append(paired_test(methods[name], methods[best]))
     return out
 
 

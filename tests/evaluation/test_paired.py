@@ -98,3 +98,13 @@ def test_a_row_with_settings_is_compared_with_its_method_and_the_baseline_of_its
     ]
     coarse = default_comparisons(methods)[2]
     assert (coarse.only_first, coarse.only_second) == (0, 1)
+
+
+def test_a_baseline_row_with_settings_is_compared_once_when_its_base_is_the_best_baseline() -> None:
+    methods = {
+        "lang-nn": _method("lang-nn", [5.0, 5.0, 20.0], accuracy=60.0),
+        "grid-nn": _method("grid-nn", [20.0, 5.0, 20.0], accuracy=30.0),
+        "lang-nn model.language=minilm": _method("lang-nn model.language=minilm", [5.0, 20.0, 20.0]),
+    }
+    rows = [(t.first, t.second) for t in default_comparisons(methods)]
+    assert rows == [("lang-nn model.language=minilm", "lang-nn")]
