@@ -14,7 +14,8 @@ The text given to the encoder is ``" ".join(tokenize(text))`` (:func:`dme.langua
 punctuation, word order kept) — :func:`instruction_text` of a dataset instruction, :func:`encoder_text` of the tokens
 the service makes from a request's text — so training, the index builder and the service see exactly the same
 string. An instruction without text (a bag of words only) is encoded as its tokens joined. The model is loaded
-once per process (lazily, under a lock); embeddings are memoised per text. Torch threads are whatever the caller
+once per process (lazily, under a lock) and encodes one batch at a time (thread-safe); embeddings are memoised per
+text. Torch threads are whatever the caller
 set (``torch.set_num_threads``). Cost per instruction: ``python benchmarks/bench_language_encoder.py``
 (docs/benchmarks.md, "Language encoder"). Tests: ``pytest tests/test_language_encoder.py``.
 """
@@ -45,6 +46,8 @@ _CACHE_MAX = 100_000  # memoised texts (384 float32 each: ~150 MB at the bound; 
 _OFFLINE_ENV = {"HF_HUB_OFFLINE": "1", "TRANSFORMERS_OFFLINE": "1", "HF_HUB_DISABLE_TELEMETRY": "1"}
 
 _lock = threading.Lock()
+# one encode at a time: a Hugging Face fast tokenizer used from two threads at once can fail ("Already borrowed")
+_encode_lock = threading.Lock()
 _model: Any = None
 _cache: dict[str, np.ndarray] = {}
 
@@ -127,9 +130,11 @@ def get_encoder() -> Any:
 
 
 def _encode(texts: list[str], batch_size: int) -> np.ndarray:
-    z = get_encoder().encode(
-        texts, batch_size=batch_size, convert_to_numpy=True, normalize_embeddings=True, show_progress_bar=False
-    )
+    model = get_encoder()
+    with _encode_lock:
+        z = model.encode(
+            texts, batch_size=batch_size, convert_to_numpy=True, normalize_embeddings=True, show_progress_bar=False
+        )
     z = np.asarray(z, np.float32).reshape(len(texts), DIM)
     n = np.linalg.norm(z, axis=1, keepdims=True)
     return (z / np.where(n > 0, n, 1.0)).astype(np.float32)

@@ -125,3 +125,13 @@ def test_loads_and_embeds_with_the_network_refused() -> None:
     assert out["shape"] == [2, 384]
     assert out["cos"] > 0.7
     assert out["attempts"] == []
+
+
+def test_concurrent_calls_match_sequential_ones() -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    texts = [[f"rotate dial number {i} by {j} clicks" for j in range(3)] for i in range(12)]
+    with ThreadPoolExecutor(6) as pool:
+        got = list(pool.map(lambda t: le.embed_texts(t, cache=False), texts))
+    for t, z in zip(texts, got, strict=True):
+        np.testing.assert_allclose(z, le.embed_texts(t, cache=False), atol=1e-5)
