@@ -299,7 +299,7 @@ def household_instruction(
     if tag_words and "{tag}" not in tpl and rng.random() < 0.6:
         pre = tag_words + pre
     words = {
-        "noun": _pick(rng, nouns) + post,
+        "noun": _pick(rng, nouns) + ("" if "{ring}" in tpl else post),  # the ordinal's tail goes once
         "pos": pre,
         "tag": tag_words or pre,
         "cw": _pick(rng, CW),
@@ -318,6 +318,8 @@ def household_instruction(
 def _polite(rng: np.random.Generator, text: str) -> str:
     """Politeness and filler around a lower-case command; questions end with '?'."""
     pre, suf = _pick(rng, PREFIX), _pick(rng, SUFFIX)
+    if pre == "please " and suf == " please":
+        suf = ""
     text = " ".join((pre + text + suf).split())
     question = pre.startswith(("could", "can", "would"))
     return text[0].upper() + text[1:] + ("?" if question else ".")
