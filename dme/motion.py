@@ -38,6 +38,8 @@ OPEN = 0
 TURN_DEG = 30.0  # tool rotation about the normal that makes a turn
 TURN_AXIS_COS = float(np.cos(np.radians(45.0)))
 MIN_MOVE = 0.01  # m: a contact phase shorter than this is a press
+PRESS_BAND = 0.01  # m: the bottom of a press stroke
+PRESS_SPREAD = 0.01  # m: how far a press moves in the face's plane at the bottom of its stroke
 TINY = 0.002  # m: a move this short is neither approach nor manipulation
 STILL_DEG = 3.0  # the approach keeps the tool's orientation within this
 AXIS_COS = 0.98  # a move within ~11° of the tool axis is an approach / retreat move
@@ -124,6 +126,30 @@ def contact_phase(traj: Trajectory) -> tuple[int, int]:
     return start, end
 
 
+def _pressed(traj: Trajectory) -> bool:
+    """In along the normal and back out without a grasp: closed from the start, and the waypoints within
+    ``PRESS_BAND`` of the deepest one (the bottom of the stroke) stay within ``PRESS_SPREAD`` of it in the face's
+    plane, the path comes down into them along the normal, the tool has not turned on the way, and the path goes up
+    again (or lets go); robust to the pose noise
+    of crowd demos, which breaks the approach stripping of :func:`contact_phase`."""
+    g = np.asarray(traj.gripper)
+    engaged = g != OPEN
+    if not engaged[0]:
+        return False
+    end = int(np.argmin(engaged)) - 1 if not engaged.all() else len(g) - 1  # the first engaged run: 0..end
+    P = traj.positions[: end + 1]
+    z = P[:, 2]
+    j = int(np.argmin(z))
+    band = np.nonzero(z <= z[j] + PRESS_BAND)[0]
+    if band[0] == 0 or (band[-1] == len(z) - 1 and end == len(g) - 1):
+        return False  # starts or ends at the bottom: no way in or no way back out
+    spread = float(np.max(np.linalg.norm(P[band, :2] - P[j, :2], axis=1)))
+    into = P[band[0]] - P[band[0] - 1]  # the stroke reaches the bottom along the normal, not sideways (an arc)
+    R = Rotation.from_quat(traj.orientations[: band[-1] + 1])
+    turned = float(np.degrees((R * R[0].inv()).magnitude().max()))  # a lever pushed down rotates, a button not
+    return spread < PRESS_SPREAD and -into[2] >= float(np.linalg.norm(into[:2])) and turned < TURN_DEG
+
+
 def motion_kind(
     trajectory: Trajectory, part_frame: np.ndarray, up: Sequence[float] | np.ndarray = (0.0, 0.0, 1.0)
 ) -> str:
@@ -137,6 +163,8 @@ def motion_kind(
         raise ValueError(f"motion_kind: up must be a non-zero 3-vector, got {up!r}")
     traj = transform_inverse(trajectory, T)
     u = _unit(T[:3, :3].T @ u_scene)  # world up in the part frame
+    if _pressed(traj):
+        return "press"
     i0, i1 = contact_phase(traj)
     R = Rotation.from_quat(traj.orientations[i0 : i1 + 1])
     rots = (R * R[0].inv()).as_rotvec()  # rotation since the phase started, part frame

@@ -115,6 +115,7 @@ def evaluate_scene(
             "chosen_candidate": None,
             "chosen_iou": 0.0,
             "chosen_score": None,
+            "chosen_frame": None,
             "reach_m": None,
             "motion_expected": ins.motion,
             "motion_predicted": None,
@@ -134,6 +135,7 @@ def evaluate_scene(
                 chosen_candidate=ci,
                 chosen_iou=round(ious[ci], 4),
                 chosen_score=round(float(score), 6),
+                chosen_frame=np.asarray(cand.frame, float).round(6).tolist(),  # T_scene_part
                 reach_m=round(reach_distance(traj.positions, points[mask]), 5),
                 motion_predicted=motion_kind(traj, cand.frame, UP),
                 retrieved={
@@ -381,6 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--artifact", default="artifacts/default", help="artifact directory (default artifacts/default)")
     p.add_argument("--scenes", default=".cache/dme/scene-bench", help="scene set directory (with scenes.json)")
     p.add_argument("--split", choices=("val", "test", "all"), default="all", help="scenes of this split (default all)")
+    p.add_argument("--objects", default=None, help="only the scenes of these objects (comma-separated)")
     p.add_argument("--limit", type=int, default=None, help="only the first N scenes")
     p.add_argument("--out", default="runs/scene-eval", help="output directory (report.json, table.md, PNGs)")
     p.add_argument("--no-png", action="store_true", help="skip the per-scene PNGs")
@@ -430,6 +433,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.limit is not None and args.limit < 1:
         raise SystemExit(f"--limit must be at least 1, got {args.limit}")
     scenes = load_scene_set(args.scenes, None if args.split == "all" else args.split)
+    if args.objects:
+        wanted = {o.strip() for o in args.objects.split(",") if o.strip()}
+        unknown = wanted - {s.object for s in scenes}
+        if unknown:
+            raise SystemExit(f"--objects: no scenes of {sorted(unknown)} in {args.scenes} (split {args.split})")
+        scenes = [s for s in scenes if s.object in wanted]
     if args.limit is not None:
         scenes = scenes[: args.limit]
     if not scenes:
@@ -450,7 +459,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         on_scene=lambda i, n, rec: print(progress_line(i, n, rec), flush=True),
         png_dir=None if args.no_png else out,
     )
-    report["scene_set"] = {"path": str(args.scenes), "split": args.split, "limit": args.limit}
+    report["scene_set"] = {"path": str(args.scenes), "split": args.split, "objects": args.objects, "limit": args.limit}
     paths = write_outputs(report, out)
     print(table_markdown(report["summary"]))
     print(f"wrote {paths['report']}, {paths['table']}" + ("" if args.no_png else f" and {len(scenes)} PNGs"))

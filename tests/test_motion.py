@@ -69,6 +69,24 @@ def test_constructed_kinds_on_a_front_face(yaw: float) -> None:
     assert kind(press) == "press"
 
 
+def test_noisy_press_is_a_press_and_a_noisy_slide_is_not() -> None:
+    """Crowd-like pose noise (the tool axis drifting by several degrees, jittered positions) breaks the approach
+    stripping; the press test on the bottom of the stroke still finds the press."""
+    rng = np.random.default_rng(0)
+    T = _front_face(20.0)
+    z = np.r_[np.linspace(0.15, 0.0, 10), np.linspace(0.01, 0.12, 6)]
+    for _ in range(20):
+        pos = np.c_[rng.normal(0, 0.002, (len(z), 2)), z + rng.normal(0, 0.001, len(z))]
+        drift = Rotation.from_rotvec(rng.normal(0, np.radians(4), 3))
+        rots = [Rotation.from_rotvec(drift.as_rotvec() * f) * INTO for f in np.linspace(0, 1, len(z))]
+        t = _traj([1] * len(z), pos.tolist(), rots)
+        assert motion_kind(transform(t, T), T) == "press"
+        slid = pos.copy()
+        slid[9:13, 2] = slid[9, 2]
+        slid[9:13, 0] += [0.0, 0.02, 0.04, 0.06]  # at the bottom it moves 6 cm sideways
+        assert motion_kind(transform(_traj([1] * len(z), slid.tolist(), rots), T), T) != "press"
+
+
 def test_horizontal_face_normal_is_up() -> None:
     T = np.eye(4)
     T[:3, 3] = [0.1, 0.2, 0.9]  # a top face: z = world up

@@ -142,12 +142,17 @@ def test_split_and_limit(run_dir: dict[str, Path]) -> None:
     report = json.loads((out / "report.json").read_text())
     assert len(report["scenes"]) == 1 and report["scenes"][0]["split"] == "val"
     assert not list(out.glob("*.png"))
+    one = json.loads((run_dir["out"] / "report.json").read_text())["scenes"][0]["object"]
+    assert ev.main([*argv, "--objects", one, "--no-png", "--model-loader", LINEAR_LOADER]) == 0
+    assert {r["object"] for r in json.loads((out / "report.json").read_text())["scenes"]} == {one}
 
 
 def test_bad_input_is_refused(run_dir: dict[str, Path], tmp_path: Path) -> None:
     root = run_dir["root"]
     with pytest.raises(FileNotFoundError, match="not a scene set"):
         ev.main(["--scenes", str(tmp_path), "--artifact", str(root / "artifact"), "--out", str(tmp_path / "o")])
+    with pytest.raises(SystemExit, match="no scenes of"):
+        ev.main(["--scenes", str(root / "scenes"), "--objects", "nothing", "--artifact", str(root / "artifact")])
     with pytest.raises(SystemExit, match="--limit"):
         ev.main(["--scenes", str(root / "scenes"), "--limit", "0", "--out", str(tmp_path / "o")])
 
