@@ -123,9 +123,15 @@ def gripper_elements(config: ExecutorConfig | None = None) -> dict[str, list[ET.
     for sign, finger, pad_name in ((1, FINGERS[0], PADS[0]), (-1, FINGERS[1], PADS[1])):
         body = ET.SubElement(gripper, "body", name=finger, gravcomp="1")
         ET.SubElement(
-            body, "joint", name=finger, type="slide", axis=f"0 {sign} 0", range=f"0 {MAX_HALF_OPENING}",
-            damping="5", armature="0.01",
-        )  # fmt: skip
+            body,
+            "joint",
+            name=finger,
+            type="slide",
+            axis=f"0 {sign} 0",
+            range=f"0 {MAX_HALF_OPENING}",
+            damping="5",
+            armature="0.01",
+        )
         ET.SubElement(body, "geom", name=pad_name, pos=f"0 {sign * py} 0", **pad)
     weld = ET.Element("weld", body1=BODY, body2=TARGET, relpose="0 0 0 1 0 0 0")
     weld.set("solref", f"{cfg.weld_solref[0]} {cfg.weld_solref[1]}")
@@ -138,7 +144,7 @@ def gripper_elements(config: ExecutorConfig | None = None) -> dict[str, list[ET.
             ctrlrange=f"-0.01 {MAX_HALF_OPENING}",
             forcerange=f"{-cfg.finger_force} {cfg.finger_force}",
             forcelimited="true",
-        )  # fmt: skip
+        )
         for f in FINGERS
     ]
     excl = ET.Element("exclude", body1=FINGERS[0], body2=FINGERS[1])
