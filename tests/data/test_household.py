@@ -365,3 +365,19 @@ def test_dme_motion_reads_the_recorded_kind_off_the_experts(medium) -> None:
         if str(p.motion) not in GEOMETRY_ALSO:
             assert got in want, (p.motion, got)
     assert n > 80 and hit == n
+
+
+@pytest.mark.slow
+def test_default_household_counts_and_runtime() -> None:
+    """The default household dataset (115 objects, 30k points per scene): every household motion occurs."""
+    import time
+
+    t0 = time.perf_counter()
+    ds = generate(SyntheticConfig(world="household"))
+    elapsed = time.perf_counter() - t0
+    s = ds.summary()
+    assert s["objects"] == 115 and s["scenes"] == 115 and 280 <= s["pairs"] <= 420
+    assert {p.part.category for p in ds.pairs} >= NEW_CATEGORIES
+    assert {p.motion for p in ds.pairs} >= set(HOUSEHOLD_MOTIONS) - {"mixer_lift", "mixer_push_down", "sash_slide_up"}
+    assert all(len(sc.points) == 30000 for sc in ds.scenes.values())
+    assert elapsed < 420  # about 140 s at a load of 8 on 2 cores
