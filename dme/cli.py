@@ -26,6 +26,7 @@ from dme.commands import (
     external,
     report,
     seeds,
+    sim_eval,
     train,
     tsne,
 )
@@ -43,6 +44,7 @@ COMMANDS = [
     build_scenes,
     evaluate_scenes,
     external,
+    sim_eval,
 ]
 
 

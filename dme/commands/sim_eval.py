@@ -1,0 +1,44 @@
+"""``dme sim-eval``: closed-loop success in MuJoCo of the expert, the artifact's scene path and a blind baseline.
+
+    dme sim-eval --artifact artifacts/default --episodes 30 --split val --seed 0 --out runs/sim-eval
+    dme sim-eval --help
+
+Options: ``--artifact --episodes N --objects a,b --split val|test|all --rows expert,dme,blind --seed --out DIR``.
+The evaluation lives in ``index_builder/sim_eval.py`` (it loads the artifact, which the core does not
+import), so this command runs it as its own process, ``python -m index_builder sim-eval ARGS``; the rest of
+the command line is passed on unchanged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+
+NAME = "sim-eval"
+TARGET = "index_builder"  # python -m TARGET NAME ...
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        NAME, help="closed-loop success in MuJoCo (expert, dme, blind rows)", add_help=False, prefix_chars="\0"
+    )
+    p.add_argument("argv", nargs=argparse.REMAINDER)
+
+
+def command_line(argv: list[str]) -> list[str]:
+    """The process that runs ``dme sim-eval ARGV``; SystemExit when the index builder is not installed."""
+    for module in (TARGET, "faiss"):
+        if importlib.util.find_spec(module) is None:
+            raise SystemExit(f"dme {NAME}: {module!r} is not installed (pip install dme)")
+    return [sys.executable, "-m", TARGET, NAME, *argv]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Replace this process with the evaluation's (its exit status and signals are then its own)."""
+    cmd = command_line(list(args.argv))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(cmd[0], cmd)
+    return 0  # not reached

@@ -1,0 +1,55 @@
+"""``dme sim-eval`` end to end on a tiny artifact (index_builder.testing): one short_cabinet episode through the
+scene path, executed in MuJoCo, gives a well-formed record and the report files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from dme.data.libero.assets import ensure_object
+from dme.data.libero.scenes import BuildConfig, SceneBuilder
+from dme.sensing.depth_camera import DepthCameraConfig
+from dme.sim.episode import SimScene, draw_episode, run
+from index_builder.artifact import load_artifact
+from index_builder.sim_eval import ArtifactPlanners, main
+from index_builder.testing import LINEAR_LOADER, build_tiny_artifact, load_linear_model
+
+ROOT = Path(__file__).resolve().parents[2]
+CACHE = ROOT / ".cache" / "dme" / "libero-assets"
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    ensure_object("short_cabinet", CACHE)
+    out = tmp_path_factory.mktemp("art") / "tiny"
+    build_tiny_artifact(out)
+    return out
+
+
+def test_one_dme_episode_gives_a_well_formed_record(tiny: Path) -> None:
+    builder = SceneBuilder(BuildConfig(camera=DepthCameraConfig(width=640, height=360)), cache=CACHE)
+    sim = SimScene(builder, draw_episode(builder, "short_cabinet", 0, 0))
+    planners = ArtifactPlanners(load_artifact(tiny, load_linear_model))
+    rec = run(sim, planners.dme, row="dme")
+    assert rec["row"] == "dme" and rec["object"] == "short_cabinet" and rec["split"] == "val"
+    assert isinstance(rec["success"], bool)
+    assert (rec["failure_stage"] is None) == rec["success"]
+    assert rec["segment_iou"] is not None and 0.0 <= rec["segment_iou"] <= 1.0
+    assert rec["trajectory"] is not None and len(rec["trajectory"]["positions"]) == 15
+    assert rec["plan"]["demo_id"] and rec["sim_steps"] > 0
+    json.dumps(rec)  # JSON-ready
+    blind = run(sim, planners.blind, row="blind")
+    assert blind["segment_iou"] == rec["segment_iou"]  # the same chosen segment
+
+
+def test_command_writes_report_and_table(tiny: Path, tmp_path: Path) -> None:
+    out = tmp_path / "sim"
+    argv = ["--artifact", str(tiny), "--model-loader", LINEAR_LOADER, "--episodes", "1", "--objects", "short_cabinet"]
+    assert main([*argv, "--rows", "expert,blind", "--out", str(out), "--no-png"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert [e["row"] for e in report["episodes"]] == ["expert", "blind"]
+    assert "| expert |" in (out / "table.md").read_text()
+    with pytest.raises(SystemExit, match="--objects"):
+        main([*argv[:6], "--objects", "faucet", "--out", str(out)])
