@@ -7,6 +7,7 @@ Layout (every file listed with its size and sha256 in ``manifest.json``, written
     index.faiss        the FAISS index (faiss.write_index)
     model/             a copy of the DME checkpoint directory
     segments.npz       the training-segment database for segment ranking (dme.segmentation.ranking)
+  dtw_mt.npy         optional: DTW-MT between every two library trajectories (row order), for decode=mbr
 
 Publishing (:func:`publish`) writes into a temporary directory beside the target, fsyncs every file and
 directory, then swaps it with the existing artifact in one ``renameat2(RENAME_EXCHANGE)`` (Linux) and removes
@@ -50,6 +51,7 @@ MANIFEST = "manifest.json"
 INDEX_FILE = "index.faiss"
 MODEL_DIR = "model"
 SEGMENTS_FILE = "segments.npz"
+DTW_FILE = "dtw_mt.npy"  # optional: (n, n) float32 DTW-MT between library rows (decode=mbr)
 
 
 TEMP_NAME = re.compile(r"^\..+\.(tmp|old)-[0-9a-f]{8}$")  # new_tmp_dir / publish names: never loadable
@@ -287,9 +289,16 @@ def default_model_loader(path: Path) -> Any:
 
 
 def load_segment_database(path: Path) -> Any:
+    """The artifact's segment database; a database ranking with the sentence encoder loads the encoder now (once
+    per process), so the first scene request does not pay for it."""
     from dme.segmentation.ranking import SegmentDatabase
 
-    return SegmentDatabase.load(path)
+    db = SegmentDatabase.load(path)
+    if db.config.language != "bow":
+        from dme.language_encoder import get_encoder
+
+        get_encoder()
+    return db
 
 
 @dataclass(eq=False)
@@ -303,6 +312,7 @@ class Artifact:
     model: Any
     segments: Any | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    dtw: np.ndarray | None = None  # (n, n) library DTW-MT in row order, when the artifact has one
 
     @property
     def version(self) -> str:
@@ -335,10 +345,13 @@ def load_artifact(root: Path | str, model_loader: ModelLoader | None = None) -> 
         set_search_params(index, IndexConfig(**manifest["config"]["index"]))
         model = (model_loader or default_model_loader)(root / MODEL_DIR)
         segments = load_segment_database(root / SEGMENTS_FILE) if (root / SEGMENTS_FILE).exists() else None
+        dtw = np.load(root / DTW_FILE, allow_pickle=False) if (root / DTW_FILE).exists() else None
     except ArtifactError:
         raise
     except Exception as exc:  # a file that passed its checksum but does not load: refuse, naming the cause
         raise ArtifactError(f"{root}: artifact verified but failed to load ({type(exc).__name__}: {exc})") from exc
     if index.ntotal != len(library):
         raise ArtifactError(f"{root / INDEX_FILE}: {index.ntotal} vectors but the library has {len(library)}")
-    return Artifact(path=root, manifest=manifest, library=library, index=index, model=model, segments=segments)
+    if dtw is not None and dtw.shape != (len(library), len(library)):
+        raise ArtifactError(f"{root / DTW_FILE}: shape {dtw.shape}, the library has {len(library)} trajectories")
+    return Artifact(path=root, manifest=manifest, library=library, index=index, model=model, segments=segments, dtw=dtw)
