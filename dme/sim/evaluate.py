@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from dme.data.types import Trajectory
 from dme.sim.episode import STAGES, Plan, SceneBuilder, SimScene, draw_episode, run
+from dme.sim.executor import execute
 
 Planner = Callable[[SimScene], Plan]
 
@@ -145,6 +147,78 @@ def rollout_png(records: Sequence[dict[str, Any]], builder: SceneBuilder, seed: 
     plt.close(fig)
 
 
+def render_rollout(
+    sim: SimScene, trajectory: Trajectory, frames: int = 5, size: tuple[int, int] = (240, 320)
+) -> list[np.ndarray]:
+    """``frames`` RGB images of the trajectory executed from the initial state, from the sensor's viewpoint, with
+    MuJoCo's offscreen renderer (headless: ``MUJOCO_GL=egl``); raises when no OpenGL context can be made."""
+    import mujoco
+
+    renderer = mujoco.Renderer(sim.model, *size)
+    ep = sim.episode
+    d = np.asarray(ep.look_at) - np.asarray(ep.sensor_origin)
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = ep.look_at
+    cam.distance = float(np.linalg.norm(d))
+    cam.azimuth = float(np.degrees(np.arctan2(d[1], d[0])))
+    cam.elevation = float(np.degrees(np.arcsin(d[2] / np.linalg.norm(d))))
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = [0, 1, 1, 1, 0, 0]  # visual meshes, gripper, support; not the collision shapes
+    shots: list[np.ndarray] = []
+    count = [0]
+
+    def grab(data: Any) -> None:
+        count[0] += 1
+        if count[0] % 20 == 1:
+            renderer.update_scene(data, camera=cam, scene_option=opt)
+            shots.append(renderer.render().copy())
+
+    sim.reset()
+    execute(sim.model, sim.data, trajectory, on_sample=grab)
+    renderer.close()
+    if not shots:
+        return []
+    pick = np.linspace(0, len(shots) - 1, min(frames, len(shots))).round().astype(int)
+    return [shots[i] for i in pick]
+
+
+def rollout_strip(records: Sequence[dict[str, Any]], builder: SceneBuilder, seed: int, path: Path) -> None:
+    """Rendered frames of one episode, a row of frames per planner; falls back to :func:`rollout_png` without GL."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    name, index = records[0]["episode"].rsplit("-e", 1)
+    sim = SimScene(builder, draw_episode(builder, name, int(index), seed))
+    try:
+        strips = []
+        for rec in records:
+            t = rec["trajectory"]
+            traj = (
+                None if t is None else Trajectory(np.asarray(t["gripper"], np.int8), t["positions"], t["orientations"])
+            )
+            strips.append([] if traj is None else render_rollout(sim, traj))
+    except Exception:  # no OpenGL context here: the plotted paths instead
+        rollout_png(records, builder, seed, path)
+        return
+    n = max(1, max(len(s) for s in strips))
+    fig, axes = plt.subplots(len(records), n, figsize=(2.6 * n, 2.2 * len(records)), squeeze=False)
+    for r, (rec, shots) in enumerate(zip(records, strips, strict=True)):
+        for c in range(n):
+            ax = axes[r][c]
+            ax.set_axis_off()
+            if c < len(shots):
+                ax.imshow(shots[c])
+        verdict = "success" if rec["success"] else rec["failure_stage"]
+        axes[r][0].set_title(f"{rec['row']}: {verdict}, Δ {rec['joint_delta']:+.3f} {rec['joint_delta_unit']}",
+                             fontsize=8, loc="left")  # fmt: skip
+    fig.suptitle(f"{records[0]['episode']}: {records[0]['instruction']!r}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def write_outputs(
     records: Sequence[dict[str, Any]],
     out: Path,
@@ -162,6 +236,6 @@ def write_outputs(
         for kind in sorted({r["part_kind"] for r in records}):
             first = next(r["episode"] for r in records if r["part_kind"] == kind)
             p = out / f"rollout-{kind}.png"
-            rollout_png([r for r in records if r["episode"] == first], builder, seed, p)
+            rollout_strip([r for r in records if r["episode"] == first], builder, seed, p)
             paths[f"rollout-{kind}"] = p
     return paths
