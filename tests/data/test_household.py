@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from dme.data.scene_set import MOTION_KINDS
 from dme.data.synthetic import SyntheticConfig, generate
-from dme.data.synthetic.geometry import box
+from dme.data.synthetic.geometry import axis_angle, box
 from dme.data.synthetic.household import HOUSEHOLD_KINDS, household_motion, make_household_object
 from dme.data.synthetic.motions import (
     HOUSEHOLD_MOTIONS,
@@ -37,6 +37,7 @@ NEW_CATEGORIES = {
     "switch",
     "carry handle",
     "lid knob",
+    "handle",
 }
 
 
@@ -381,3 +382,32 @@ def test_default_household_counts_and_runtime() -> None:
     assert {p.motion for p in ds.pairs} >= set(HOUSEHOLD_MOTIONS) - {"mixer_lift", "mixer_push_down", "sash_slide_up"}
     assert all(len(sc.points) == 30000 for sc in ds.scenes.values())
     assert elapsed < 420  # about 140 s at a load of 8 on 2 cores
+
+
+def test_a_handle_is_its_own_part_and_moves_with_its_panel() -> None:
+    """Each drawer and door has its handle as a separate part, framed on the panel's front where it is now; the
+    expert in the handle's frame is the panel's expert (same parameters), seen in the scene frame."""
+    from dme.trajectory import transform
+
+    checked = 0
+    for kind in ("kitchen cabinet", "chest of drawers", "fridge"):
+        for s in range(6):
+            model = make_household_object(np.random.default_rng([13, s]), "o", kind)
+            for panel, handle in zip(model.parts[:-1], model.parts[1:], strict=True):
+                if panel.category not in ("drawer", "door") or handle.category != "handle":
+                    continue
+                assert handle.variant.startswith(panel.category)
+                if panel.category == "door" and "bottom" in panel.variant:
+                    continue  # approach tilts differ: the handle's "up" turned with the door
+                n = np.array([0, -1.0, 0])  # the panel's current outward normal: the handle's z
+                if panel.category == "door":
+                    k = panel.frame[:3, :3] @ np.array([panel.params[c] for c in ("kx", "ky", "kz")])
+                    n = axis_angle(k, panel.params["angle"]) @ n
+                np.testing.assert_allclose(handle.frame[:3, 2], n, atol=1e-9)
+                for motion in (f"{panel.category}_pull_open", f"{panel.category}_push_closed"):
+                    P = nominal_params(panel, motion, np.random.default_rng(3))
+                    a = transform(expert_trajectory(panel, motion, P), panel.frame)
+                    b = transform(expert_trajectory(handle, motion, P), handle.frame)
+                    np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)
+                checked += 1
+    assert checked >= 10

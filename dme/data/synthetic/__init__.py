@@ -185,7 +185,8 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
         for j, part in enumerate(parts):
             if household and part.params.get("household"):
                 motion = hh.household_motion(part, lrng) or motion_of(part, lrng)
-                pos = household_position(lrng, [(p.category, p.frame[:3, 3]) for p in parts], j)
+                groups = [(hh.position_group(p), p.frame[:3, 3]) for p in parts]
+                pos = household_position(lrng, groups, j)
                 opens = None
                 if "dir_sign" in part.params:
                     opens = ("right" in motion) == (part.params["dir_sign"] > 0)

@@ -163,7 +163,8 @@ def _panel_part(
     state: str | None = None,
     glass_window: bool = False,
 ) -> int:
-    """A drawer or door on a front face at ``origin`` (the panel's centre on the face plane, closed)."""
+    """A drawer or door on a front face at ``origin`` (the panel's centre on the face plane, closed), and its
+    handle as a part of its own (framed on the panel's front where it is now; the same motion, in its frame)."""
     rng = b.rng
     pw, ph = half
     pt = rng.uniform(0.016, 0.022) if not long_handle else rng.uniform(0.03, 0.05)
@@ -187,7 +188,7 @@ def _panel_part(
             hp, hprm = _bar(np.array([0, 1.0, 0]), max(hprm_half, 0.03), 0.008, 0.03, zf), {**hprm, "gz": zf + 0.03}
     if hprm["knob"] == 0.0 and not vertical and hprm["bar_half"] > pw - 0.03:
         hp, hprm = _bar(np.array([1.0, 0, 0]), max(pw - 0.04, 0.03), 0.008, 0.03, zf), {**hprm, "gz": zf + 0.03}
-    prims += [transform_primitive(p, pose(np.eye(3), [hu, hv, 0])) for p in hp]
+    hprims = [transform_primitive(p, pose(np.eye(3), [hu, hv, 0])) for p in hp]
     g = np.array([hu, hv, hprm["gz"]])
     params: dict[str, float] = {}
     if glass_window and what == "door":
@@ -205,11 +206,15 @@ def _panel_part(
             prims.append(box([s * (pw - 0.02), -ph * 0.15, zb - d / 2], (t / 2, hb, d / 2), 0))
         prims.append(box([0, -ph * 0.15 - hb, zb - d / 2], (pw - 0.02, t / 2, d / 2), 0))
         prims.append(box([0, -ph * 0.15, zb - d], (pw - 0.02, hb, t / 2), 0))
-        shift = pose(np.eye(3), [0, 0, open_])
-        prims = [transform_primitive(p, shift) for p in prims]
+        M = pose(np.eye(3), [0, 0, open_])
+        prims = [transform_primitive(p, M) for p in prims]
         params = {"open": open_, "travel_max": travel_max, "face_z": zf + open_, "push_dy": min(0.035, ph * 0.6)}
         _vecs(params, g=g + np.array([0, 0, open_]), b=hprm["b"])
         variant = f"{state}_{'knob' if hprm['knob'] else 'bar'}"
+        T_rel = M @ pose(np.eye(3), [hu, hv, zf])
+        inv = np.linalg.inv(T_rel)
+        hparams = {**params, "face_z": 0.0}
+        _vecs(hparams, g=inv[:3, :3] @ (g + np.array([0, 0, open_])) + inv[:3, 3])
     else:
         state = state or str(rng.choice(["closed", "ajar", "open"], p=[0.5, 0.2, 0.3]))
         angle = {"closed": 0.0, "ajar": np.radians(rng.uniform(8, 25)), "open": np.radians(rng.uniform(55, 95))}[state]
@@ -221,9 +226,9 @@ def _panel_part(
         else:
             h, k = np.array([0, -ph, hz]), np.array([1.0, 0, 0])
         Q = axis_angle(k, angle)
-        swing = pose(Q, h - Q @ h)
-        prims = [transform_primitive(p, swing) for p in prims]
-        glass = [transform_primitive(p, swing) for p in glass]
+        M = pose(Q, h - Q @ h)
+        prims = [transform_primitive(p, M) for p in prims]
+        glass = [transform_primitive(p, M) for p in glass]
         if hinge == "bottom":
             c = np.array([0.0, hv - 0.07, zf])
         else:
@@ -231,7 +236,16 @@ def _panel_part(
         params = {"angle": float(angle)}
         _vecs(params, h=h, k=k, g=g, b=hprm["b"], c=c)
         variant = f"{state}_{hinge}_{'knob' if hprm['knob'] else ('vbar' if vertical else 'hbar')}"
-    return b.part(what, variant, "front", R_FRONT, origin, prims, params, glass=glass)
+        T_rel = M @ pose(np.eye(3), [hu, hv, zf])
+        inv = np.linalg.inv(T_rel)
+        # the handle's frame turns with the door: its hinge and closed-pose points mapped into it
+        hparams = {**params, "frame_current": 1.0}
+        _vecs(hparams, h=inv[:3, :3] @ h + inv[:3, 3], g=inv[:3, :3] @ g + inv[:3, 3], c=inv[:3, :3] @ c + inv[:3, 3])
+    i = b.part(what, variant, "front", R_FRONT, origin, prims, params, glass=glass)
+    T_handle = pose(R_FRONT, origin) @ T_rel
+    hprims_local = [transform_primitive(p, inv @ M) for p in hprims]
+    b.part("handle", f"{what}_{variant}", "front", T_handle[:3, :3], T_handle[:3, 3], hprims_local, hparams)
+    return i
 
 
 @dataclass
@@ -824,6 +838,13 @@ def household_motion(part: PartModel, rng: np.random.Generator) -> str | None:
         if state == "ajar":
             return "door_pull_open" if rng.random() < 0.5 else "door_push_closed"
         return "door_pull_open" if state == "closed" else "door_push_closed"
+    if c == "handle" and part.params.get("household"):  # a drawer's or door's own handle: its panel's motion
+        what, state = v.split("_")[:2]
+        if what == "drawer":
+            pull = state == "closed" or (state == "half" and rng.random() < 0.5)
+            return "drawer_pull_open" if pull else "drawer_push_closed"
+        pull = state == "closed" or (state == "ajar" and rng.random() < 0.5)
+        return "door_pull_open" if pull else "door_push_closed"
     if c == "knob" and part.params.get("household"):
         if v in ("bar_cw", "bar_ccw"):
             return f"knob_rotate_{v[4:]}"
@@ -846,6 +867,11 @@ def household_motion(part: PartModel, rng: np.random.Generator) -> str | None:
     if c in ("carry handle", "lid knob"):
         return "handle_lift_object"
     return None
+
+
+def position_group(part: PartModel) -> str:
+    """Parts named relative to each other ("the left one"): one category, drawer and door handles apart."""
+    return f"handle:{part.variant.split('_')[0]}" if part.category == "handle" else part.category
 
 
 # ---- the view ---------------------------------------------------------------------------------------------------
@@ -907,5 +933,6 @@ __all__ = [
     "household_motion",
     "household_view",
     "make_household_object",
+    "position_group",
     "random_kind",
 ]

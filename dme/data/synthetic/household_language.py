@@ -75,6 +75,28 @@ TEMPLATES: dict[str, list[str]] = {
         "shut the {pos}{noun}",
         "swing the {pos}{noun} closed",
     ],
+    "handle_drawer_pull_open": [
+        "pull the {pos}{noun} open by its handle",
+        "grab the handle of the {pos}{noun} and pull",
+        "pull on the {pos}{noun} handle{post}",
+        "take the {pos}handle{post} and pull the {noun} out",
+    ],
+    "handle_drawer_push_closed": [
+        "push the {pos}{noun} closed by its handle",
+        "push on the {pos}{noun} handle{post} until it shuts",
+        "use the {pos}handle{post} to push the {noun} in",
+    ],
+    "handle_door_pull_open": [
+        "pull the {pos}{noun} handle{post} to open it",
+        "grab the {pos}{noun} handle{post} and pull it open",
+        "pull on the handle of the {pos}{noun}",
+        "use the {pos}handle{post} to open the {noun}",
+    ],
+    "handle_door_push_closed": [
+        "push the {pos}{noun} shut by its handle",
+        "push on the {pos}handle{post} to close the {noun}",
+        "use the handle to push the {pos}{noun} closed",
+    ],
     "stove_cw": [
         "turn the {pos}{noun} {cw}",
         "rotate the {pos}{noun} {cw}",
@@ -257,6 +279,8 @@ def household_position(rng: np.random.Generator, parts: list[tuple[str, np.ndarr
 
 
 def _key(motion: str, category: str, kind: str) -> str:
+    if category == "handle":
+        return "handle_" + motion
     if category == "knob" and motion.startswith("knob_rotate"):
         return "stove_" + motion.split("_")[-1]
     if category == "tap":
@@ -286,8 +310,10 @@ def household_instruction(
     if category == "switch" and variant.startswith("toggle") and rng.random() < 0.4:
         key = "switch_generic"  # a toggle shows which way it goes
     tpl = _pick(rng, TEMPLATES[key])
-    if category == "door":
+    if category == "door" or (category == "handle" and motion.startswith("door")):
         nouns = DOOR_NOUNS.get(kind, ["door"])
+    elif category == "handle":
+        nouns = NOUNS["drawer"]
     elif category == "knob":
         nouns = KNOB_NOUNS.get(kind, NOUNS["knob"])
     elif category == "carry handle":
@@ -299,7 +325,8 @@ def household_instruction(
     if tag_words and "{tag}" not in tpl and rng.random() < 0.6:
         pre = tag_words + pre
     words = {
-        "noun": _pick(rng, nouns) + ("" if "{ring}" in tpl else post),  # the ordinal's tail goes once
+        "noun": _pick(rng, nouns) + ("" if "{ring}" in tpl or "{post}" in tpl else post),  # the tail goes once
+        "post": post,
         "pos": pre,
         "tag": tag_words or pre,
         "cw": _pick(rng, CW),

@@ -555,16 +555,17 @@ def _door(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
     h, k = _vec(prm, "h"), _unit(_vec(prm, "k"))
     a0 = prm["angle"]
     Q0 = axis_angle(k, a0)
-    a = Q0 @ _approach(part, P)
+    turn = np.eye(3) if prm.get("frame_current") else Q0  # a handle's frame already turned with its door
+    a = turn @ _approach(part, P)
     if pull:
         g = h + Q0 @ (_vec(prm, "g") - h)
-        R0 = _roll(tool(a, Q0 @ _grip_across(part)), P["roll"])
+        R0 = _roll(tool(a, turn @ _grip_across(part)), P["roll"])
         keys: list[Key] = [(OPEN, g - a * P["D"], R0), (OPEN, g - a * 0.04, R0), (OPEN, g, R0), (CLOSED, g, R0)]
         target = float(np.clip(P["theta"], a0 + np.radians(20), np.radians(115)))
         p, R = _arc(keys, CLOSED, g, R0, h, k, target - a0, int(P["arc_n"]) + 3)
         return [*keys, (OPEN, p, R), (OPEN, p - R[:, 0] * P["retreat"], R)]
     c = h + Q0 @ (_vec(prm, "c") - h)
-    R0 = _roll(tool(a, Q0 @ np.array([0.0, 1, 0])), P["roll"])
+    R0 = _roll(tool(a, turn @ np.array([0.0, 1, 0])), P["roll"])
     keys = [(CLOSED, c - a * P["D"], R0), (CLOSED, c - a * 0.03, R0), (CLOSED, c, R0)]
     p, R = _arc(keys, CLOSED, c, R0, h, k, -a0, int(P["arc_n"]) + 3)
     return [*keys, (CLOSED, p - R[:, 0] * P["retreat"], R)]
