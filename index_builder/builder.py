@@ -27,6 +27,7 @@ from tqdm import tqdm
 from dme.data.dataset import Dataset
 from dme.data.loading import load_dataset
 from index_builder.artifact import (
+    DTW_FILE,
     INDEX_FILE,
     MODEL_DIR,
     SEGMENTS_FILE,
@@ -58,6 +59,9 @@ class BuildConfig:
     ranking_language: str = "bow"
     segmentation: dict[str, Any] = field(default_factory=dict)  # SegmentationConfig settings (recorded in the db)
     ranking: dict[str, Any] = field(default_factory=dict)  # RankingConfig settings besides the language
+    # the library's all-pairs DTW-MT (dtw_mt.npy, float32) for the service's decode=mbr, when the library has at most
+    # this many trajectories (n² entries: 5,000 → 100 MB, ~12.5 M pairs); 0 = never
+    dtw_matrix_max: int = 5000
 
 
 DISTRIBUTION_ALIASES = {"open3d": ("open3d-cpu",)}  # the Docker image installs the CPU-only build
@@ -170,6 +174,26 @@ def build_segment_database(
     return True
 
 
+def write_library_dtw(trajs: list[Any], tmp: Path, max_n: int) -> bool:
+    """``dtw_mt.npy``: DTW-MT between every two library trajectories (library row order, float32), for the
+    service's minimum-Bayes-risk decoding; skipped (False) for a library of more than ``max_n``."""
+    if not 0 < len(trajs) <= max_n:
+        print(
+            f"build-index: no DTW-MT matrix ({len(trajs)} trajectories, limit {max_n}): no decode=mbr", file=sys.stderr
+        )
+        return False
+    from dme.dtw_mt import dtw_mt_matrix
+
+    t0 = time.perf_counter()
+    matrix = dtw_mt_matrix(trajs, use_cache=False).astype(np.float32)
+    np.save(tmp / DTW_FILE, matrix, allow_pickle=False)
+    print(
+        f"build-index: DTW-MT matrix {matrix.shape[0]}×{matrix.shape[1]} in {time.perf_counter() - t0:.1f} s",
+        file=sys.stderr,
+    )
+    return True
+
+
 def build_artifact(
     config: BuildConfig, out: Path | str, model_loader: ModelLoader | None = None, dataset: Dataset | None = None
 ) -> dict[str, Any]:
@@ -213,6 +237,7 @@ def build_artifact(
         library.save(tmp)
         faiss.write_index(index, str(tmp / INDEX_FILE))
         shutil.copytree(ckpt, tmp / MODEL_DIR)
+        has_dtw = write_library_dtw(trajs, tmp, config.dtw_matrix_max)
         has_segments = config.segments and build_segment_database(
             ds, tmp, config.ranking_language, config.segmentation, config.ranking
         )
@@ -231,6 +256,7 @@ def build_artifact(
             },
             "index": {"kind": config.index.kind, "ntotal": int(index.ntotal), "recall_at_1_vs_exact": recall},
             "segments": bool(has_segments),
+            "dtw_matrix": has_dtw,
         }
         print("build-index: hashing files and writing manifest", file=sys.stderr)
         manifest = write_manifest(tmp, info)

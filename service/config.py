@@ -23,6 +23,7 @@
 | ``DME_WAYPOINT_SPEED_M_S`` | 0.1 | waypoint timing (``time_from_start``): translation speed, m/s |
 | ``DME_WAYPOINT_ANGULAR_SPEED_RAD_S`` | 0.5 | waypoint timing: rotation speed, rad/s |
 | ``DME_GRIPPER_CHANGE_S`` | 0.5 | waypoint timing: seconds added where the gripper state changes |
+| ``DME_MBR_TEMPERATURE`` | 0.25 | ``decode=mbr``: temperature of the consensus weights (service.decoding) |
 | ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
@@ -44,6 +45,8 @@ from typing import Literal
 
 from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE
 
 
 class Settings(BaseSettings):
@@ -72,6 +75,7 @@ class Settings(BaseSettings):
     waypoint_speed_m_s: float = Field(0.1, gt=0.0)  # service.frames.time_from_start
     waypoint_angular_speed_rad_s: float = Field(0.5, gt=0.0)
     gripper_change_s: float = Field(0.5, ge=0.0)
+    mbr_temperature: float = Field(DEFAULT_MBR_TEMPERATURE, gt=0.0)  # decode=mbr (service.decoding)
     api_key: SecretStr | None = None
     admin_api_key: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)

@@ -116,6 +116,7 @@ class CloudRequest:
     frame_convention: str | None = None  # scene route: z_up | optical (service.frames)
     T_world_sensor: np.ndarray | None = None  # scene route: (4,4)
     up: np.ndarray | None = None  # scene route: (3,)
+    decode: str = "argmax"  # argmax | mbr (service.decoding)
 
 
 def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
@@ -191,6 +192,14 @@ def parse_frame(value: Any, name: str = "frame") -> np.ndarray:
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
         raise RequestError(422, f"{name}: the rotation block is not a proper rotation matrix")
     return T
+
+
+def parse_decode(value: Any) -> str:
+    if value is None:
+        return "argmax"
+    if value not in ("argmax", "mbr"):
+        raise RequestError(422, f"decode: {value!r} is unknown; use argmax (the default) or mbr (consensus)")
+    return str(value)
 
 
 MAX_FRAME_ID_CHARS = 256
@@ -309,6 +318,7 @@ async def parse_cloud_request(
         payload=payload,
         rows=rows,
         frame_id=parse_frame_id(get("frame_id")),
+        decode=parse_decode(get("decode")),
         frame_convention=convention,
         T_world_sensor=None if T_ws is None else parse_frame(T_ws, "T_world_sensor"),
         up=None if up is None else _numbers(up, 3, "up"),

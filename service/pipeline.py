@@ -18,11 +18,13 @@ import numpy as np
 import orjson
 
 from dme.data.types import Trajectory
+from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE
 from dme.language import tokenize
 from dme.trajectory import transform
 from index_builder.artifact import Artifact
 from index_builder.inputs import part_inputs
 from service.batching import MicroBatcher
+from service.decoding import check_decode, mbr_rank
 from service.frames import SensorFrame, SpeedModel, time_from_start
 
 
@@ -138,6 +140,34 @@ def trajectory_hits(
     return out
 
 
+def search_k(artifact: Artifact, k: int, decode: str) -> int:
+    """How many to retrieve: ``k`` (argmax), the whole library (mbr weighs every trajectory)."""
+    return len(artifact.library) if decode == "mbr" else k
+
+
+async def decoded_hits(
+    artifact: Artifact,
+    scores: np.ndarray,
+    ids: np.ndarray,
+    k: int,
+    frame: np.ndarray,
+    speed: SpeedModel | None,
+    decode: str,
+    temperature: float,
+    executor: Executor,
+) -> list[dict[str, Any]]:
+    """The top ``k`` records by similarity (argmax) or by least Bayes risk (mbr, each with its ``risk``; the
+    (n,) × (n, n) product runs on ``executor``, off the event loop)."""
+    if decode != "mbr":
+        return trajectory_hits(artifact, scores[:k], ids[:k], frame, speed)
+    loop = asyncio.get_running_loop()
+    s, i, risk = await loop.run_in_executor(executor, mbr_rank, artifact, scores, ids, k, temperature)
+    hits = trajectory_hits(artifact, s, i, frame, speed)
+    for hit, r in zip(hits, risk.tolist(), strict=True):
+        hit["risk"] = r
+    return hits
+
+
 def dumps(doc: Any) -> bytes:
     """The compact UTF-8 JSON of a response document (orjson: the same values as ``json.dumps``; it writes
     NaN/inf as null where Starlette's JSONResponse would fail the request)."""
@@ -193,17 +223,22 @@ async def infer_part(
     inline_max_points: int = 0,
     speed: SpeedModel | None = None,
     frame_id: str | None = None,
+    decode: str = "argmax",
+    mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
 ) -> dict[str, Any]:
     T = np.eye(4) if frame is None else frame
+    check_decode(artifact, decode)
     scores, ids = await retrieve(
-        artifact, batcher, executor, points, instruction, k, timer, inline_max_points=inline_max_points
-    )
+        artifact, batcher, executor, points, instruction, search_k(artifact, k, decode), timer,
+        inline_max_points=inline_max_points,
+    )  # fmt: skip
     doc = {
         "instruction": instruction,
-        "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], T, speed),
+        "trajectories": await decoded_hits(artifact, scores, ids, k, T, speed, decode, mbr_temperature, executor),
         "confidence": confidence(scores),
         "transform": T.tolist(),
         "frame_id": frame_id,
+        "decode": decode,
         "artifact_version": artifact.version,
     }
     timer.lap("respond")
@@ -247,6 +282,8 @@ async def infer_scene(
     sensor: SensorFrame | None = None,
     rows: np.ndarray | None = None,
     speed: SpeedModel | None = None,
+    decode: str = "argmax",
+    mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`."""
@@ -254,6 +291,7 @@ async def infer_scene(
 
     loop = asyncio.get_running_loop()
     sensor = sensor or SensorFrame()
+    check_decode(artifact, decode)
     request_points = points
     # the sensor sits at the origin of its own frame unless told otherwise (with T_world_sensor: at T's translation)
     origin = sensor.origin_in(np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, float))
@@ -275,8 +313,9 @@ async def infer_scene(
         step_timer = Timer()
         part_pts, scene_pts_part, origin_part = segmenter.part_frame_inputs(cand, points, origin)
         scores, ids = await retrieve(
-            artifact, batcher, executor, part_pts, instruction, k, step_timer, scene_pts_part, origin_part
-        )
+            artifact, batcher, executor, part_pts, instruction, search_k(artifact, k, decode), step_timer,
+            scene_pts_part, origin_part,
+        )  # fmt: skip
         for stage, ms in step_timer.ms.items():
             timer.ms[stage] = timer.ms.get(stage, 0.0) + ms
         timer._last = time.perf_counter()
@@ -285,7 +324,9 @@ async def infer_scene(
             {
                 "instruction": instruction,
                 "segment": segment_record(cand.indices, request_points, frame_out, score, rows),
-                "trajectories": trajectory_hits(artifact, scores[:k], ids[:k], frame_out, speed),
+                "trajectories": await decoded_hits(
+                    artifact, scores, ids, k, frame_out, speed, decode, mbr_temperature, executor
+                ),
                 "confidence": confidence(scores),
                 "transform": frame_out.tolist(),
             }
@@ -295,6 +336,7 @@ async def infer_scene(
         "steps": steps,
         "frame": sensor.describe(),
         "frame_id": sensor.frame_id,
+        "decode": decode,
         "artifact_version": artifact.version,
         "timings_ms": timer.total(),
     }

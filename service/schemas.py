@@ -28,6 +28,7 @@ class TrajectoryHit(BaseModel):
     source: SourceOut
     waypoints_part: list[WaypointOut]
     waypoints_scene: list[WaypointOut]
+    risk: float | None = None  # decode=mbr: expected DTW-MT under the consensus weights
 
 
 class Confidence(BaseModel):
@@ -41,6 +42,7 @@ class PartInferenceOut(BaseModel):
     confidence: Confidence
     transform: list[list[float]]
     frame_id: str | None = None  # the request's, echoed
+    decode: str = "argmax"
     artifact_version: str
     timings_ms: dict[str, float]
 
@@ -74,6 +76,7 @@ class SceneInferenceOut(BaseModel):
     steps: list[StepOut]
     frame: FrameOut
     frame_id: str | None = None
+    decode: str = "argmax"
     artifact_version: str
     timings_ms: dict[str, float]
 

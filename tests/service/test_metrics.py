@@ -59,15 +59,15 @@ def test_two_workers_metrics_are_summed(artifacts: dict[str, Path]) -> None:
         served_by: set[int] = set()
         for _ in range(n):  # a new connection each: the kernel spreads them over the two SO_REUSEPORT sockets
             with socket.create_connection((u.hostname, port), timeout=10) as s:
-                s.sendall(b"GET /v1/index HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
-                local = s.getsockname()
+                s.sendall(b"GET /v1/index HTTP/1.1\r\nHost: x\r\n\r\n")
+                buf = b""
+                while b"\r\n\r\n" not in buf:
+                    buf += s.recv(65536)
+                assert b" 200 " in buf.split(b"\r\n", 1)[0], buf[:200]
+                local = s.getsockname()  # answered, still kept alive: the worker that served it holds it
                 for w in workers:
                     if any(c.raddr and tuple(c.raddr) == local for c in w.net_connections(kind="tcp")):
                         served_by.add(w.pid)
-                buf = b""
-                while chunk := s.recv(65536):
-                    buf += chunk
-                assert b" 200 " in buf.split(b"\r\n", 1)[0], buf[:200]
         assert served_by == {w.pid for w in workers}, served_by  # all on one worker: probability 2^-39
         pids_with_files = {int(m.group(1)) for f in mdir.iterdir() if (m := re.search(r"_(\d+)\.db$", f.name))}
         assert {w.pid for w in workers} <= pids_with_files, sorted(pids_with_files)

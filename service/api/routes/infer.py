@@ -40,6 +40,10 @@ def _body(scene: bool) -> dict[str, Any]:
         "instruction": {"type": "string", "minLength": 1},
         "k": {"type": "integer", "minimum": 1, "default": 1},
     }
+    props["decode"] = {
+        "type": "string", "enum": ["argmax", "mbr"], "default": "argmax",
+        "description": "argmax: highest similarity first; mbr: least expected DTW-MT first (consensus)",
+    }  # fmt: skip
     props["frame_id"] = {"type": "string", "maxLength": 256, "description": "echoed in the answer (e.g. a tf frame)"}
     if scene:
         props["points"]["description"] = "N×3 points in metres, in the sensor frame; NaN/inf rows (holes) are dropped"
@@ -73,6 +77,7 @@ def _body(scene: bool) -> dict[str, Any]:
         ("format", {"type": "string", "enum": sorted(set(CONTENT_TYPES.values()))}),
     ]
     q.append(("frame_id", {"type": "string"}))
+    q.append(("decode", {"type": "string", "enum": ["argmax", "mbr"]}))
     if scene:
         q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
         q += [
@@ -131,6 +136,8 @@ async def infer_part_route(request: Request) -> Response:
             inline_max_points=runtime.inline_part_points(),
             speed=runtime.speed,
             frame_id=req.frame_id,
+            decode=req.decode,
+            mbr_temperature=s.mbr_temperature,
         )
     finally:
         runtime.in_flight -= 1
@@ -167,6 +174,8 @@ async def infer_scene_route(request: Request) -> Response:
             sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
             req.rows,
             runtime.speed,
+            req.decode,
+            s.mbr_temperature,
         )
     finally:
         runtime.in_flight -= 1
