@@ -59,7 +59,8 @@ def configure_logging(level: str) -> None:
     handler.addFilter(RequestIdFilter())
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s [%(request_id)s] %(message)s"))
     logger.addHandler(handler)
-    logger.setLevel(level.upper() if isinstance(level, str) else level)
+    numeric = logging.getLevelName(str(level).upper())
+    logger.setLevel(numeric if isinstance(numeric, int) else logging.DEBUG)  # uvicorn's "trace" → DEBUG
     logger.propagate = False
 
 
