@@ -46,6 +46,7 @@ REACH_M = 0.03
 SAMPLE_STEP_M = 0.002
 UP = (0.0, 0.0, 1.0)  # scene sets are in a z-up world frame
 METRICS = ("candidate_recall", "ranking_accuracy", "reach", "motion_fit")
+SHORT = ("cand", "rank", "reach", "motion")  # PNG panel titles
 TIMINGS = ("segmentation_ms", "ranking_ms", "retrieval_ms", "total_ms")
 
 
@@ -312,7 +313,7 @@ def scene_png(scene: LabelledScene, record: dict[str, Any], cands_indices: dict[
     n = max(1, len(steps))
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.4 * rows), squeeze=False)
     project = _view(scene.points, np.asarray(scene.sensor_origin, np.float64))
     uv = project(scene.points)
     rng = np.random.default_rng(0)
@@ -331,11 +332,11 @@ def scene_png(scene: LabelledScene, record: dict[str, Any], cands_indices: dict[
             w = project(traj.positions)
             ax.plot(w[:, 0], w[:, 1], "-", c="k", lw=1.0)
             ax.scatter(w[:, 0], w[:, 1], s=10, c=grip_colors[traj.gripper], zorder=3)
-        ok = "".join(k[0].upper() if step[k] else "·" for k in METRICS)
+        ok = " ".join(f"{short}{'✓' if step[k] else '✗'}" for short, k in zip(SHORT, METRICS, strict=True))
         reach = "—" if step["reach_m"] is None else f"{100 * step['reach_m']:.1f} cm"
         ax.set_title(
             f"{step['text'][:48]}\nIoU {step['chosen_iou']:.2f} (best {step['best_iou']:.2f}), reach {reach}\n"
-            f"motion {step['motion_predicted']} / {step['motion_expected']}  [{ok}]",
+            f"motion {step['motion_predicted']} (expected {step['motion_expected']})\n{ok}",
             fontsize=7,
         )
         ax.set_aspect("equal")
@@ -344,7 +345,11 @@ def scene_png(scene: LabelledScene, record: dict[str, Any], cands_indices: dict[
     for ax in axes.ravel()[len(steps) :]:
         ax.axis("off")
     axes[0, 0].legend(loc="lower left", fontsize=6, markerscale=6)
-    fig.suptitle(f"{scene.id} ({scene.object}, {scene.split}): {record['n_candidates']} candidates", fontsize=9)
+    fig.suptitle(
+        f"{scene.id} ({scene.object}, {scene.split}): {record['n_candidates']} candidates; "
+        "trajectory waypoints blue = open, red = closed, purple = holding",
+        fontsize=9,
+    )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
