@@ -377,7 +377,7 @@ def test_default_household_counts_and_runtime() -> None:
     ds = generate(SyntheticConfig(world="household"))
     elapsed = time.perf_counter() - t0
     s = ds.summary()
-    assert s["objects"] == 115 and s["scenes"] == 115 and 280 <= s["pairs"] <= 420
+    assert s["objects"] == 115 and s["scenes"] == 115 and 350 <= s["pairs"] <= 650
     assert {p.part.category for p in ds.pairs} >= NEW_CATEGORIES
     assert {p.motion for p in ds.pairs} >= set(HOUSEHOLD_MOTIONS) - {"mixer_lift", "mixer_push_down", "sash_slide_up"}
     assert all(len(sc.points) == 30000 for sc in ds.scenes.values())

@@ -13,7 +13,8 @@ this world does not model better), so the old part kinds stay in the training di
 New part kinds, each with its primitives, mount face, articulation state and motions (``motions.MOTION_KIND``):
 
 * ``drawer``: a front panel, proud of the carcass (overlay) or flush in a face frame with a 3 mm gap (inset),
-  with a bar or knob handle; closed / half-open / open (the drawer box shows when open); pull or push.
+  with a bar or knob ``handle`` (a part of its own, as in the scene benchmark's labels); closed / half-open / open
+  (the drawer box shows when open); pull or push.
 * ``door``: a 0.2–0.8 m panel hinged left, right or at the bottom, with a vertical or horizontal bar (or a knob);
   closed / ajar / open; pulled open about the hinge or pushed shut.
 * stove ``knob`` rows, ``dial``, small ``button`` (2–6 mm proud) on fronts and tops; ``mixer`` levers (lift, push
@@ -23,7 +24,8 @@ New part kinds, each with its primitives, mount face, articulation state and mot
 
 Frames follow the package docstring: a part's frame sits on its mounting face at its *closed* position (z = the
 outward normal, x = the face's horizontal axis); an open drawer, a swung door or a slid sash shows displaced in
-that frame, so the trajectory (from the current state) and the points agree.
+that frame, so the trajectory (from the current state) and the points agree. A drawer's or door's handle is
+framed on the panel's front where it is now (z = the panel's current normal) and has the panel's motion.
 
 Scene frame: x to the user's right, y away from the user, z up; floor-standing units stand on z = 0, table-top
 ones on a counter or table whose top is ``support`` (background). The sensor is :data:`sensor.REALSENSE`:
