@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--model-loader", default="", help="module:function loading the artifact's model (tests)")
     p.add_argument("--no-png", action="store_true")
+    p.add_argument(
+        "--free-base", action="store_true", help="stand the appliances (not window, faucet) free on the support"
+    )
     return p
 
 
@@ -136,13 +139,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"sim-eval: {args.episodes} episodes of {objects}, rows {names}, seed {args.seed}", flush=True)
     t0 = time.perf_counter()
     records = evaluate(builder, objects, [(r, planners[r]) for r in names], args.episodes, args.seed,
-                       log=lambda s: print(s, flush=True))  # fmt: skip
+                       log=lambda s: print(s, flush=True), free_base=args.free_base)  # fmt: skip
     meta = {
         "artifact": args.artifact if {"dme", "blind"} & set(names) else None,
         "objects": objects,
         "split": args.split,
     }
-    meta.update(seed=args.seed, episodes=args.episodes, rows=names, wall_s=round(time.perf_counter() - t0, 1))
+    meta.update(
+        seed=args.seed,
+        episodes=args.episodes,
+        rows=names,
+        free_base=args.free_base,
+        wall_s=round(time.perf_counter() - t0, 1),
+    )
     paths = write_outputs(records, Path(args.out), meta, None if args.no_png else builder, args.seed)
     print(table_markdown(summary(records)))
     print("wrote " + ", ".join(str(p) for p in paths.values()), file=sys.stderr)

@@ -5,17 +5,21 @@ An episode (:func:`draw_episode`, every choice from the seed and the episode's i
 an action that makes sense in its articulation state (open from 0-20 % open, close from 80-100 %; the other joints
 random), one of the action's instruction texts, and a sensor pose drawn as :mod:`dme.data.libero.scenes` draws
 them. :class:`SimScene` compiles the appliance's MJCF with the support, the wall and the gripper of
-:mod:`dme.sim.executor`; the appliance is mounted on the support (fixed, as LIBERO mounts its fixtures). Its
-:meth:`SimScene.observe` renders the depth view from the simulator's state (the visual geoms where MuJoCo's
-kinematics put them) with :func:`dme.sensing.depth_camera.render_depth_view`.
+:mod:`dme.sim.executor`. The appliance is mounted on the support (as LIBERO mounts its fixtures) or, with
+``free_base``, stands free on it (a free joint, :data:`BASE_MASS_KG` added to its base, settled for
+:data:`SETTLE_S` before the episode; the window and the faucet stay mounted, see :data:`MOUNTED`).
+:meth:`SimScene.observe` renders the depth view of the initial state from the simulator (the visual geoms where
+MuJoCo's kinematics put them) with :func:`dme.sensing.depth_camera.render_depth_view`.
 
 A planner maps the episode (its view, its instruction; the expert also reads the ground truth) to a
-:class:`Plan`: a scene-frame trajectory and, when it chose a segment, the segment's point indices. :func:`run`
-executes the plan from the initial state and scores it BY THE SIMULATOR'S STATE: success when the instructed
-joint moved the instructed way by at least :func:`threshold` (slides 5 cm; hinges 30° for knobs and levers, 20°
-for doors). A failure gets its first failing stage: ``no plan``, ``wrong segment`` (chosen segment IoU < 0.5),
-``missed contact`` (the pads never touched anything), ``slip`` (a grasp that held lost its contact while still
-closed), else ``wrong motion``.
+:class:`Plan`: a scene-frame trajectory, optionally how wide to open the fingers, and, when it chose a segment,
+the segment's point indices. :func:`run` executes the plan from the initial state and scores it BY THE
+SIMULATOR'S STATE: success when the instructed joint moved the instructed way by at least :func:`threshold`
+(slides 5 cm; hinges 30° for knobs and levers, 20° for doors) and the base neither moved more than
+:data:`BASE_SHIFT_M` nor tilted more than :data:`BASE_TILT_DEG`. A failure gets its first failing stage:
+``no plan``, ``knocked off base`` (the joint moved enough, the base too), ``wrong segment`` (chosen segment IoU
+< 0.5), ``missed contact`` (no pad touched the instructed part's body), ``slip`` (a grasp that held lost its
+contact while still closed), else ``wrong motion``.
 
 Planners here: :func:`expert_plan` (grasps the part's handle / knob / grip from the true geometry and moves it along
 its true joint); the artifact's retrieval and the blind baseline are in ``index_builder/sim_eval.py`` (the core does
@@ -37,7 +41,7 @@ import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
@@ -49,13 +53,19 @@ from dme.data.libero.objects import ObjectSpec, PartSpec
 from dme.data.libero.scenes import BuildConfig, SceneBuilder, _box_mesh, _dropout, _rng, _yaw
 from dme.data.types import Gripper, Trajectory
 from dme.sensing.depth_camera import DepthView, LabelledMesh, SensorPose, render_depth_view
-from dme.sim.executor import ExecutionLog, ExecutorConfig, add_gripper, execute
+from dme.sim.executor import MAX_HALF_OPENING, PAD_HALF, ExecutionLog, ExecutorConfig, add_gripper, execute
 
 SLIDE_M = 0.05  # a drawer, sliding door or sash moved at least this far
 HINGE_DOOR_DEG = 20.0
 KNOB_DEG = 30.0  # knobs, dials, levers
 IOU_OK = 0.5
-STAGES = ("no plan", "wrong segment", "missed contact", "slip", "wrong motion")
+STAGES = ("no plan", "wrong segment", "missed contact", "slip", "wrong motion", "knocked off base")
+# appliances always fixed where they are installed; with ``free_base`` the others stand free on the support
+MOUNTED = {"window": "in the wall", "faucet": "in the counter"}
+BASE_MASS_KG = 5.0  # added to a free-standing appliance's base (the MJCF masses are those of its moving parts)
+BASE_SHIFT_M = 0.02  # a free-standing base that moved more than this, or tilted more than BASE_TILT_DEG, was
+BASE_TILT_DEG = 5.0  # knocked off: the episode fails whatever its joint did
+SETTLE_S = 0.5  # a free-standing appliance comes to rest on the support before the episode starts
 __all__ = ["Episode", "Plan", "SceneBuilder", "SimScene", "draw_episode", "expert_plan", "run", "threshold"]
 
 
@@ -86,6 +96,7 @@ class Plan:
     trajectory: Trajectory | None
     segment: np.ndarray | None = None  # point indices into the episode's view
     info: dict[str, Any] = field(default_factory=dict)
+    open_half_width: float | None = None  # how far each finger opens (m); None: the executor's setting
 
 
 def threshold(spec: ObjectSpec, part: PartSpec, joint_kind: str) -> float:
@@ -147,7 +158,7 @@ def draw_episode(builder: SceneBuilder, name: str, index: int, seed: int) -> Epi
     )
 
 
-def _compose_xml(source_xml: str, mount_pos: np.ndarray, yaw_deg: float, top: float, wall_y: float) -> str:
+def _compose_xml(source_xml: str, mount_pos: np.ndarray, yaw_deg: float, top: float, wall_y: float, free: bool) -> str:
     root = ET.fromstring(source_xml)
     world = root.find("worldbody")
     assert world is not None
@@ -158,11 +169,16 @@ def _compose_xml(source_xml: str, mount_pos: np.ndarray, yaw_deg: float, top: fl
         world.remove(child)
         mount.append(child)
     world.append(mount)
+    if free:
+        mount.insert(0, ET.Element("freejoint", name="dme_mount_free"))
+        mount.insert(0, ET.Element("inertial", pos="0 0 0", mass=str(BASE_MASS_KG), diaginertia="0.05 0.05 0.05"))
     support = ET.SubElement(world, "body", name="dme_support")
     ET.SubElement(support, "geom", name="dme_table", type="box", pos=f"0 0 {top - 0.02}", size="1.2 1.2 0.02")
     ET.SubElement(support, "geom", name="dme_wall", type="box", pos=f"0 {wall_y + 0.025} 1.3", size="2 0.025 1.3")
     for g in support:
         g.set("group", "3")
+        g.set("solref", "0.002 1")
+        g.set("solimp", "0.99 0.999 0.0005")
     option = root.find("option")
     if option is None:
         option = ET.Element("option")
@@ -176,7 +192,7 @@ def _compose_xml(source_xml: str, mount_pos: np.ndarray, yaw_deg: float, top: fl
 class SimScene:
     """An episode's MuJoCo model and data, its initial state, its view and its ground truth."""
 
-    def __init__(self, builder: SceneBuilder, episode: Episode) -> None:
+    def __init__(self, builder: SceneBuilder, episode: Episode, free_base: bool = False) -> None:
         obj = builder.load(episode.object)
         self.builder, self.episode, self.spec = builder, episode, obj.spec
         rot = _yaw(episode.yaw_deg)
@@ -184,7 +200,10 @@ class SimScene:
         closed = obj.closed_vertices @ rot.T + shift
         self.wall_y = float(closed.max(0)[1] + episode.wall_gap)
         path = obj.model.source
-        xml = _compose_xml(_patched_xml(path), shift, episode.yaw_deg, episode.support_height, self.wall_y)
+        self.free_base = free_base and episode.object not in MOUNTED
+        xml = _compose_xml(
+            _patched_xml(path), shift, episode.yaw_deg, episode.support_height, self.wall_y, self.free_base
+        )
         fd, tmp = tempfile.mkstemp(suffix=".xml", prefix=f".{path.stem}-sim-", dir=path.parent)
         try:
             with os.fdopen(fd, "w") as f:
@@ -200,14 +219,37 @@ class SimScene:
         self.joint_kind = "slide" if jtype == mujoco.mjtJoint.mjJNT_SLIDE else "hinge"
         self._view: DepthView | None = None
         self._geoms: list[PosedGeom] | None = None
-        self.reset()
-
-    def reset(self) -> None:
-        """The episode's initial state: joints at the drawn values, everything at rest, the gripper parked."""
+        # the initial state: joints at the drawn values, a free-standing base settled on the support, at rest
         mujoco.mj_resetData(self.model, self.data)
         for j, v in self.episode.joint_state.items():
             self.data.qpos[self.model.jnt_qposadr[self.jid[j]]] = v
         mujoco.mj_forward(self.model, self.data)
+        self.mount = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "dme_mount")
+        placed = (self.data.xpos[self.mount].copy(), self.data.xmat[self.mount].reshape(3, 3).copy())
+        if self.free_base:
+            for _ in range(round(SETTLE_S / self.model.opt.timestep)):
+                mujoco.mj_step(self.model, self.data)
+            self.data.qvel[:] = 0.0
+        self._qpos0 = self.data.qpos.copy()
+        self.reset()
+        self.initial_joints = {j: self.joint_value(j) for j in self.jid}
+        self.base_pos0 = self.data.xpos[self.mount].copy()
+        self.base_rot0 = self.data.xmat[self.mount].reshape(3, 3).copy()
+        # the rigid motion of the base while it settled (identity when mounted), for the rendered geometry
+        R = self.base_rot0 @ placed[1].T
+        self._settle = (R, self.base_pos0 - R @ placed[0])
+
+    def reset(self) -> None:
+        """Back to the episode's initial state (everything at rest, the gripper parked above)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self._qpos0
+        mujoco.mj_forward(self.model, self.data)
+
+    def base_motion(self) -> tuple[float, float]:
+        """How far (m) the appliance's base moved and how much (degrees) it tilted since the initial state."""
+        shift = float(np.linalg.norm(self.data.xpos[self.mount] - self.base_pos0))
+        z0, z1 = self.base_rot0[:, 2], self.data.xmat[self.mount].reshape(3, 3)[:, 2]
+        return shift, float(np.degrees(np.arccos(np.clip(z0 @ z1, -1.0, 1.0))))
 
     def joint_value(self, name: str) -> float:
         return float(self.data.qpos[self.model.jnt_qposadr[self.jid[name]]])
@@ -216,7 +258,10 @@ class SimScene:
         """The appliance's visual geoms in the initial state, world frame (the simulator's kinematics)."""
         if self._geoms is None:
             source = self.builder.load(self.episode.object).model.source
-            self._geoms = ArticulatedModel(self.model, source).posed_geoms(self.episode.joint_state)
+            am = ArticulatedModel(self.model, source)
+            values = {j: float(np.clip(v, am.joints[j].lo, am.joints[j].hi)) for j, v in self.initial_joints.items()}
+            R, t = self._settle
+            self._geoms = [replace(g, vertices=g.vertices @ R.T + t) for g in am.posed_geoms(values)]
         return self._geoms
 
     def observe(self) -> DepthView:
@@ -280,6 +325,21 @@ def _long_axis(vertices: np.ndarray, approach: np.ndarray) -> np.ndarray:
     return vt[0]
 
 
+def _protrusion(verts: np.ndarray, approach: np.ndarray, step: float = 0.001, limit: float = 0.03) -> float:
+    """How far the frontmost feature (a handle, a knob) stands out along ``approach``: the depth at which the
+    part's outline across the approach axis first widens by more than half (the face behind the feature)."""
+    depth = verts @ approach
+    d0 = depth.min()
+    lateral = verts - np.outer(depth, approach)
+    prev = None
+    for t in np.arange(0.004, limit + step / 2, step):
+        ext = float(np.linalg.norm(np.ptp(lateral[depth <= d0 + t], axis=0)))
+        if prev is not None and ext > 1.5 * prev + 0.01:
+            return float(t - step)
+        prev = ext
+    return limit
+
+
 def expert_plan(sim: SimScene) -> Plan:
     """The ceiling: grasp the part's handle (or knob / grip) from its true geometry and move it along its true joint
     to the instructed end (slides: straight along the axis; hinges: an arc about the axis), then let go and back off."""
@@ -293,13 +353,17 @@ def expert_plan(sim: SimScene) -> Plan:
     else:
         approach = np.array([0.0, 0.0, -1.0])  # from above
     depth = verts @ approach
-    near = verts[depth <= depth.min() + 0.008]
-    feature = verts[depth <= depth.min() + 0.025]
-    c = near.mean(0)
-    c = c + approach * (float(np.clip(np.ptp(feature @ approach), 0.004, 0.02)) / 2)  # pads around the feature
+    reach = _protrusion(verts, approach)
+    feature = verts[depth <= depth.min() + reach]
+    c = feature.mean(0) - approach * (feature.mean(0) @ approach - depth.min())  # on the feature's front
+    # the pads overlap the feature by as much as it protrudes (their tips stop 2 mm short of what is behind it),
+    # at most the pads' length
+    c = c + approach * (min(reach - 0.002, 2 * PAD_HALF[0]) - PAD_HALF[0])
     q = tool_frame(approach, _long_axis(feature, approach))
+    closing = Rotation.from_quat(q).as_matrix()[:, 1]
+    half_height = float(np.ptp(feature @ closing)) / 2  # the feature's extent between the pads
     goal = part.open if sim.episode.action == "open" else part.closed
-    delta = goal - sim.joint_value(part.joint)
+    delta = goal - sim.initial_joints[part.joint]
     pre = c - approach * 0.10
     poses: list[tuple[np.ndarray, np.ndarray, int]] = [
         (pre, q, Gripper.OPEN),
@@ -321,7 +385,8 @@ def expert_plan(sim: SimScene) -> Plan:
         np.stack([p for p, _, _ in poses]),
         np.stack([r for _, r, _ in poses]),
     )
-    return Plan(traj, info={"grasp_part": grasp_part.name})
+    width = float(np.clip(half_height + 0.008, 0.01, MAX_HALF_OPENING))  # 8 mm clear of it on each side
+    return Plan(traj, info={"grasp_part": grasp_part.name, "protrusion_m": round(reach, 4)}, open_half_width=width)
 
 
 def _iou(indices: np.ndarray, mask: np.ndarray) -> float:
@@ -367,25 +432,34 @@ def run(
     log: ExecutionLog | None = None
     if plan.trajectory is not None:
         sim.reset()
-        log = execute(sim.model, sim.data, plan.trajectory, config, on_sample=on_sample)
+        cfg = config or ExecutorConfig()
+        if plan.open_half_width is not None:
+            cfg = replace(cfg, open_half_width=plan.open_half_width)
+        log = execute(sim.model, sim.data, plan.trajectory, cfg, on_sample=on_sample)
     q1 = sim.joint_value(sim.part.joint)
     want = 1.0 if ep.action == "open" else -1.0
     moved = (q1 - q0) * float(np.sign(sim.part.open - sim.part.closed)) * want
     need = threshold(sim.spec, sim.part, sim.joint_kind)
-    success = bool(log is not None and moved >= need)
+    shift, tilt = sim.base_motion()
+    knocked = shift > BASE_SHIFT_M or tilt > BASE_TILT_DEG
+    success = bool(log is not None and moved >= need and not knocked)
+    part_body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, sim.part.body)
+    touched_part = bool(log is not None and part_body in log.touched_bodies)
     stage = None
     if not success:
         if log is None:
             stage = "no plan"
+        elif moved >= need:
+            stage = "knocked off base"
         elif record["segment_iou"] is not None and record["segment_iou"] < IOU_OK:
             stage = "wrong segment"
-        elif not any(log.contact):
+        elif not touched_part:
             stage = "missed contact"
         elif log.lost_contact_while_closed:
             stage = "slip"
         else:
             stage = "wrong motion"
-    others = {j: round(sim.joint_value(j) - v, 5) for j, v in ep.joint_state.items() if j != sim.part.joint}
+    others = {j: round(sim.joint_value(j) - v, 5) for j, v in sim.initial_joints.items() if j != sim.part.joint}
     record.update(
         success=success,
         failure_stage=stage,
@@ -397,6 +471,10 @@ def run(
         if log is None
         else [{"waypoint": g.waypoint, "gap_m": round(g.gap_m, 4), "contact": g.in_contact} for g in log.grasps],
         touched=bool(log is not None and any(log.contact)),
+        touched_part=touched_part,
+        base="free-standing" if sim.free_base else f"mounted {MOUNTED.get(ep.object, 'on the support')}",
+        base_shift_m=round(shift, 4),
+        base_tilt_deg=round(tilt, 2),
         aborted=None if log is None else log.aborted,
         max_waypoint_error_m=None if log is None or not log.waypoint_errors_m else round(max(log.waypoint_errors_m), 4),
         sim_steps=0 if log is None else log.steps,

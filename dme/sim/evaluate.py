@@ -46,6 +46,7 @@ def evaluate(
     episodes: int,
     seed: int = 0,
     log: Callable[[str], None] = print,
+    free_base: bool = False,
 ) -> list[dict[str, Any]]:
     """``episodes`` episodes in all (object ``i % len(objects)`` for episode ``i``), every row on each."""
     if episodes < 1 or not objects or not rows:
@@ -55,7 +56,7 @@ def evaluate(
         name = objects[i % len(objects)]
         t0 = time.perf_counter()
         ep = draw_episode(builder, name, i // len(objects), seed)
-        sim = SimScene(builder, ep)
+        sim = SimScene(builder, ep, free_base)
         outcome = []
         for row, planner in rows:
             rec = run(sim, planner, row=row)

@@ -41,7 +41,7 @@ FINGERS = (f"{PREFIX}_finger_l", f"{PREFIX}_finger_r")
 PADS = (f"{PREFIX}_pad_l", f"{PREFIX}_pad_r")
 PALM = f"{PREFIX}_palm"
 MAX_HALF_OPENING = 0.045  # m: each finger's travel; the jaws open to 9 cm
-PAD_HALF = (0.02, 0.006, 0.012)  # m: pad half sizes along the approach axis, the closing axis and the third
+PAD_HALF = (0.012, 0.006, 0.012)  # m: pad half sizes along the approach axis, the closing axis and the third
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class ExecutorConfig:
     max_angular_speed: float = 1.5  # rad/s
     finger_force: float = 20.0  # N: each finger actuator's force range
     finger_kp: float = 1000.0  # N/m: position gain of the finger actuators
-    open_half_width: float = MAX_HALF_OPENING  # the finger target when open
+    open_half_width: float = 0.035  # the finger target when open (7 cm jaws; the travel allows 9 cm)
     grip_settle_s: float = 0.4  # in place after a gripper change
     waypoint_settle_s: float = 0.05  # in place at each waypoint
     start_settle_s: float = 0.1
@@ -90,6 +90,7 @@ class ExecutionLog:
     gap: list[float] = field(default_factory=list)  # finger gap per sample
     closed: list[bool] = field(default_factory=list)  # commanded closed per sample
     contact: list[bool] = field(default_factory=list)  # a pad touches something per sample
+    touched_bodies: set[int] = field(default_factory=set)  # every body a pad touched (sampled)
     steps: int = 0
     aborted: str | None = None  # why the run stopped early, None when it ran to the end
 
@@ -118,7 +119,7 @@ def gripper_elements(config: ExecutorConfig | None = None) -> dict[str, list[ET.
     target = ET.Element("body", name=TARGET, mocap="true", pos="0 0 2")
     gripper = ET.Element("body", name=BODY, pos="0 0 2", gravcomp="1")
     ET.SubElement(gripper, "freejoint", name=f"{PREFIX}_free")
-    ET.SubElement(gripper, "geom", name=PALM, type="box", pos=f"{-px - 0.012} 0 0", size=f"0.01 0.06 {pz}")
+    ET.SubElement(gripper, "geom", name=PALM, type="box", pos=f"{-px - 0.012} 0 0", size=f"0.01 0.02 {pz}")
     gripper[-1].attrib.update({"mass": "0.4", "rgba": "0.3 0.3 0.35 1", "group": "2"})
     for sign, finger, pad_name in ((1, FINGERS[0], PADS[0]), (-1, FINGERS[1], PADS[1])):
         body = ET.SubElement(gripper, "body", name=finger, gravcomp="1")
@@ -185,13 +186,15 @@ class _Ids:
         self.pads = {get(mujoco.mjtObj.mjOBJ_GEOM, p) for p in PADS}
 
 
-def _pad_contact(model: mujoco.MjModel, data: mujoco.MjData, ids: _Ids) -> bool:
+def _pad_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _Ids) -> set[int]:
+    """The bodies (not the gripper's) that a finger pad touches now."""
+    out: set[int] = set()
     for c in data.contact[: data.ncon]:
         g1, g2 = int(c.geom1), int(c.geom2)
         for a, b in ((g1, g2), (g2, g1)):
             if a in ids.pads and int(model.geom_bodyid[b]) not in ids.gripper_bodies:
-                return True
-    return False
+                out.add(int(model.geom_bodyid[b]))
+    return out
 
 
 def place_gripper(
@@ -256,7 +259,9 @@ def execute(
                 log.target.append([float(x) for x in data.mocap_pos[ids.mocap]])
                 log.gap.append(float(sum(data.qpos[q] for q in ids.fingers_q)))
                 log.closed.append(bool(closed))
-                log.contact.append(_pad_contact(model, data, ids))
+                touching = _pad_contacts(model, data, ids)
+                log.contact.append(bool(touching))
+                log.touched_bodies |= touching
                 if on_sample is not None:
                     on_sample(data)
             if not np.all(np.isfinite(data.qpos)):
@@ -287,7 +292,7 @@ def execute(
                 return log
             if closed:
                 gap = float(sum(data.qpos[q] for q in ids.fingers_q))
-                log.grasps.append(GraspEvent(k - 1, gap, _pad_contact(model, data, ids)))
+                log.grasps.append(GraspEvent(k - 1, gap, bool(_pad_contacts(model, data, ids))))
         dist = float(np.linalg.norm(P[k] - P[k - 1]))
         r0, r1 = Rotation.from_quat(Q[k - 1]), Rotation.from_quat(Q[k])
         ang = float((r1 * r0.inv()).magnitude())

@@ -51,8 +51,18 @@ def test_expert_opens_a_short_cabinet_drawer(builder: SceneBuilder) -> None:
     assert rec["success"], rec
     assert rec["joint_delta"] >= 0.05
     assert rec["failure_stage"] is None and rec["touched"] and rec["aborted"] is None
-    # the other drawers stay about where they were (the open jaws, 11 cm, may brush an open neighbour's front)
-    assert all(abs(d) < 0.03 for d in rec["other_joint_deltas"].values()), rec["other_joint_deltas"]
+    assert all(abs(d) < 0.01 for d in rec["other_joint_deltas"].values()), rec["other_joint_deltas"]  # stay put
+    assert rec["grasps"][0]["contact"] and rec["grasps"][0]["gap_m"] < 0.01  # pinched the thin handle bar
+
+
+def test_a_free_standing_cabinet_stays_on_its_base(builder: SceneBuilder) -> None:
+    ep = _drawer_open_episode(builder).episode
+    sim = SimScene(builder, ep, free_base=True)
+    assert sim.free_base
+    rec = run(sim, expert_plan, row="expert")
+    assert rec["base"] == "free-standing"
+    assert rec["success"], rec
+    assert rec["base_shift_m"] < 0.02 and rec["base_tilt_deg"] < 5.0
 
 
 def test_doing_nothing_fails_and_says_why(builder: SceneBuilder) -> None:
@@ -64,4 +74,4 @@ def test_doing_nothing_fails_and_says_why(builder: SceneBuilder) -> None:
     assert t is not None
     far = Trajectory(t.gripper, t.positions + np.array([0.0, -0.5, 0.3]), t.orientations)
     rec = run(sim, lambda s: Plan(far), row="air")
-    assert not rec["success"] and rec["failure_stage"] == "missed contact"
+    assert not rec["success"] and rec["failure_stage"] == "missed contact" and not rec["touched_part"]
