@@ -6,7 +6,8 @@
 Options: ``--artifact --episodes N --objects a,b --split val|test|all --rows expert,dme,blind --seed --out DIR``.
 The evaluation lives in ``index_builder/sim_eval.py`` (it loads the artifact, which the core does not
 import), so this command runs it as its own process, ``python -m index_builder sim-eval ARGS``; the rest of
-the command line is passed on unchanged.
+the command line is passed on unchanged. With ``--url URL`` the dme row asks a running service instead, in
+this process (:mod:`dme.sim.http`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument("argv", nargs=argparse.REMAINDER)
 
 
+def uses_service(argv: list[str]) -> bool:
+    """``--url`` given: the dme row is the running service's (:mod:`dme.sim.http`), no artifact is loaded here."""
+    return any(a == "--url" or a.startswith("--url=") for a in argv)
+
+
 def command_line(argv: list[str]) -> list[str]:
     """The process that runs ``dme sim-eval ARGV``; SystemExit when the index builder is not installed."""
     for module in (TARGET, "faiss"):
@@ -37,6 +43,10 @@ def command_line(argv: list[str]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Replace this process with the evaluation's (its exit status and signals are then its own)."""
+    if uses_service(list(args.argv)):
+        from dme.sim.http import main
+
+        return main(list(args.argv))
     cmd = command_line(list(args.argv))
     sys.stdout.flush()
     sys.stderr.flush()

@@ -53,3 +53,11 @@ def test_command_writes_report_and_table(tiny: Path, tmp_path: Path) -> None:
     assert "| expert |" in (out / "table.md").read_text()
     with pytest.raises(SystemExit, match="--objects"):
         main([*argv[:6], "--objects", "faucet", "--out", str(out)])
+
+
+def test_dme_command_routes_to_the_right_process() -> None:
+    from dme.commands.sim_eval import command_line, uses_service
+
+    assert command_line(["--out", "x"])[1:4] == ["-m", "index_builder", "sim-eval"]
+    assert uses_service(["--url", "http://h:8000", "--out", "x"]) and uses_service(["--url=http://h"])
+    assert not uses_service(["--out", "x"])
