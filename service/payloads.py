@@ -194,6 +194,17 @@ def parse_frame(value: Any, name: str = "frame") -> np.ndarray:
     return T
 
 
+def check_ignored_query(q: Any, cap: int, scene: bool) -> None:
+    """With a JSON body the query parameters are ignored, but a documented one with a value its schema forbids
+    is still refused (422), so that the server and the OpenAPI contract agree."""
+    if q.get("k") is not None:
+        parse_k(q.get("k"), cap)
+    if q.get("decode") is not None:
+        parse_decode(q.get("decode"))
+    if scene and q.get("frame_convention") not in (None, "z_up", "optical"):
+        raise RequestError(422, f"frame_convention: {q.get('frame_convention')!r} is unknown; use z_up or optical")
+
+
 def parse_decode(value: Any) -> str:
     if value is None:
         return "argmax"
@@ -277,6 +288,7 @@ async def parse_cloud_request(
         raw_instr = doc.get("steps") if scene and doc.get("steps") is not None else doc.get("instruction")
         k_value, frame_value, origin_value, payload = doc.get("k"), doc.get("frame"), doc.get("sensor_origin"), "json"
         get: Any = doc.get
+        check_ignored_query(q, cap, scene)
     else:
         if fmt_param is not None:
             fmt = fmt_param.lower()

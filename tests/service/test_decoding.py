@@ -74,6 +74,10 @@ def test_mbr_on_the_scene_route_and_json(client: TestClient) -> None:
 def test_unknown_decode_and_artifact_without_matrix_are_422(client: TestClient) -> None:
     r = client.post("/v1/infer/part", content=PTS.tobytes(), headers=RAW, params={"instruction": "pull", "decode": "x"})
     assert r.status_code == 422 and "decode" in r.json()["detail"]
+    body = {"points": PTS.tolist(), "instruction": "pull"}  # JSON: the query is ignored, but not a forbidden value
+    r = client.post("/v1/infer/part", json=body, params={"decode": ""})
+    assert r.status_code == 422 and "decode" in r.json()["detail"]
+    assert client.post("/v1/infer/part", json=body, params={"decode": "mbr"}).json()["decode"] == "argmax"
     art = client.app.state.runtime.holder.current  # type: ignore[attr-defined]
     check_decode(art, "mbr")
     with pytest.raises(RequestError, match="no library DTW-MT matrix"):
