@@ -418,7 +418,9 @@ def generate_candidates(
     if cfg.panels:
         with _timed(t, "panels"):
             small = normals[cfg.scales[0].radius_small]
-            found = panel_items(kpts, small, dons[0], origin, [it[1] for it in completed], cfg.panel)
+            found = panel_items(
+                kpts, small, dons[0], origin, [it[1] for it in completed], cfg.panel, np.asarray(cfg.up, np.float64)
+            )
             completed = _deduplicate(completed + [(len(cfg.scales), v, n, c) for v, n, c in found], cfg.dedup_iou)
     with _timed(t, "frames"):
         candidates = []

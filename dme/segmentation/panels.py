@@ -43,6 +43,11 @@ class PanelConfig:
     flat_share: float = 0.9
     max_panels: int = 24  # the largest ones; bounds the candidate count on big scenes
     attach_height: float = 0.12  # a DoN candidate counts as standing on a panel up to this height above it
+    # two panels meeting at an edge (within fold_gap) at more than fold_deg also make one candidate: an open
+    # drawer's front and its box, a door and its edge; at most max_folds of them, the largest
+    fold_gap: float = 0.012
+    fold_deg: float = 45.0
+    max_folds: int = 12
 
 
 def _principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -85,10 +90,13 @@ def panel_items(
     origin: np.ndarray,
     attachable: Sequence[np.ndarray] = (),
     config: PanelConfig = PanelConfig(),
+    up: np.ndarray | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Panel candidates as (sorted indices into ``points``, unit plane normal towards ``origin``, a point on the
-    plane); each panel bare and, if any of ``attachable`` (other candidates' indices) stands on it, with them."""
+    plane); each panel bare and, if any of ``attachable`` (other candidates' indices) stands on it, with them; and
+    pairs of panels folded at an edge (the normal and plane of the more upright one, a face a hand pulls on)."""
     out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    bare: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     n_panels = 0
     for region in smooth_regions(points, normals, don, config):
         if n_panels >= config.max_panels:
@@ -104,6 +112,7 @@ def panel_items(
         if np.mean(np.abs(height) <= config.flat_tol) < config.flat_share:
             continue
         out.append((np.sort(region), normal, c))
+        bare.append(out[-1])
         n_panels += 1
         # the candidates standing on the panel: centroid inside its in-plane footprint, above its face
         lo = ((pts - c) @ axes[:2].T).min(axis=0)
@@ -117,4 +126,31 @@ def panel_items(
                 on.append(cand)
         if on:
             out.append((np.union1d(region, np.concatenate(on)), normal, c))
-    return out
+    return out + _folds(points, bare, config, np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float))
+
+
+def _folds(
+    points: np.ndarray,
+    panels: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    config: PanelConfig,
+    up: np.ndarray,
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Unions of two panels that meet at an edge at an angle (see :class:`PanelConfig`), largest first."""
+    if len(panels) < 2 or config.max_folds <= 0:
+        return []
+    trees = [cKDTree(points[r]) for r, _, _ in panels]
+    cos_fold = np.cos(np.radians(config.fold_deg))
+    found = []
+    for i in range(len(panels)):
+        for j in range(i + 1, len(panels)):
+            (ri, ni, _), (rj, nj, _) = panels[i], panels[j]
+            if abs(float(ni @ nj)) > cos_fold:
+                continue
+            d, _ = trees[i].query(points[rj], k=1, distance_upper_bound=config.fold_gap)
+            if not np.isfinite(d).any():
+                continue
+            upright = i if abs(float(ni @ up)) <= abs(float(nj @ up)) else j
+            _, n, c = panels[upright]
+            found.append((np.union1d(ri, rj), n, c))
+    found.sort(key=lambda it: -it[0].size)
+    return found[: config.max_folds]

@@ -75,3 +75,19 @@ def test_panels_are_bounded_in_number() -> None:
     cfg = replace(SegmentationConfig(remove_planes=False), panels=True, panel=PanelConfig(max_panels=1))
     out = generate_candidates(pts, ORIGIN, cfg).candidates
     assert sum(c.scale == len(cfg.scales) for c in out) <= 2  # one panel, bare and with what stands on it
+
+
+def test_folded_panels_give_an_open_drawer() -> None:
+    """An open drawer seen from above the front: its front and the top of its box meet at an edge."""
+    front = _grid((-0.2, 0.2), (0.3, 0.5), -0.3)  # the front, pulled out 30 cm (normal −y)
+    xs, ys = np.meshgrid(np.arange(-0.2, 0.2, 0.003), np.arange(-0.3, 0.0, 0.003), indexing="ij")
+    box_top = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.5)], axis=1)  # normal +z
+    body = _grid((-0.35, 0.35), (0.0, 0.8), 0.0)
+    body = body[~((np.abs(body[:, 0]) < 0.2) & (body[:, 2] > 0.3) & (body[:, 2] < 0.5))]
+    pts = np.concatenate([body, front, box_top])
+    drawer = np.concatenate([np.zeros(len(body), bool), np.ones(len(front) + len(box_top), bool)])
+    cfg = replace(SegmentationConfig(remove_planes=False), panels=True)
+    out = generate_candidates(pts, np.array([0.1, -1.2, 1.2]), cfg).candidates
+    best = max(out, key=lambda c: candidate_iou(c.indices, drawer))
+    assert candidate_iou(best.indices, drawer) >= 0.8
+    assert best.frame[:3, 2] @ np.array([0.0, -1.0, 0.0]) > 0.95  # framed on the upright face, the front
