@@ -357,8 +357,8 @@ def expert_plan(sim: SimScene) -> Plan:
     feature = verts[depth <= depth.min() + reach]
     c = feature.mean(0) - approach * (feature.mean(0) @ approach - depth.min())  # on the feature's front
     # the pads overlap the feature by as much as it protrudes (their tips stop 2 mm short of what is behind it),
-    # at most the pads' length
-    c = c + approach * (min(reach - 0.002, 2 * PAD_HALF[0]) - PAD_HALF[0])
+    # at most the pads' length less 5 mm (the palm stays clear of it)
+    c = c + approach * (min(reach - 0.002, 2 * PAD_HALF[0] - 0.005) - PAD_HALF[0])
     q = tool_frame(approach, _long_axis(feature, approach))
     closing = Rotation.from_quat(q).as_matrix()[:, 1]
     half_height = float(np.ptp(feature @ closing)) / 2  # the feature's extent between the pads

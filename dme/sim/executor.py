@@ -116,6 +116,7 @@ def gripper_elements(config: ExecutorConfig | None = None) -> dict[str, list[ET.
     pad = {"type": "box", "size": f"{px} {py} {pz}", "friction": "1.5 0.02 0.002", "condim": "4"}
     pad.update({"solref": "0.005 1", "solimp": "0.95 0.99 0.001", "rgba": "0.2 0.2 0.2 1", "group": "2"})
     pad["mass"] = "0.05"
+    pad["priority"] = "1"  # contacts take the pads' stiff solref / solimp, not the softer ones of the object
     target = ET.Element("body", name=TARGET, mocap="true", pos="0 0 2")
     gripper = ET.Element("body", name=BODY, pos="0 0 2", gravcomp="1")
     ET.SubElement(gripper, "freejoint", name=f"{PREFIX}_free")
