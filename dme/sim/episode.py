@@ -16,9 +16,9 @@ A planner maps the episode (its view, its instruction; the expert also reads the
 the segment's point indices. :func:`run` executes the plan from the initial state and scores it BY THE
 SIMULATOR'S STATE: success when the instructed joint moved the instructed way by at least :func:`threshold`
 (slides 5 cm; hinges 30° for knobs and levers, 20° for doors) and the base neither moved more than
-:data:`BASE_SHIFT_M` nor tilted more than :data:`BASE_TILT_DEG`. A failure gets its first failing stage:
-``no plan``, ``knocked off base`` (the joint moved enough, the base too), ``wrong segment`` (chosen segment IoU
-< 0.5), ``missed contact`` (no pad touched the instructed part's body), ``slip`` (a grasp that held lost its
+:data:`BASE_SHIFT_M` nor turned (tilted or spun) more than :data:`BASE_TURN_DEG`. A failure gets its first
+failing stage: ``no plan``, ``knocked off base`` (the joint moved enough, the base too), ``wrong segment`` (chosen
+segment IoU < 0.5), ``missed contact`` (no pad touched the instructed part's body), ``slip`` (a grasp that held lost its
 contact while still closed), else ``wrong motion``.
 
 Planners here: :func:`expert_plan` (grasps the part's handle / knob / grip from the true geometry and moves it along
@@ -63,8 +63,8 @@ STAGES = ("no plan", "wrong segment", "missed contact", "slip", "wrong motion", 
 # appliances always fixed where they are installed; with ``free_base`` the others stand free on the support
 MOUNTED = {"window": "in the wall", "faucet": "in the counter"}
 BASE_MASS_KG = 5.0  # added to a free-standing appliance's base (the MJCF masses are those of its moving parts)
-BASE_SHIFT_M = 0.02  # a free-standing base that moved more than this, or tilted more than BASE_TILT_DEG, was
-BASE_TILT_DEG = 5.0  # knocked off: the episode fails whatever its joint did
+BASE_SHIFT_M = 0.02  # a free-standing base that moved more than this, or turned (tilt or spin) more than
+BASE_TURN_DEG = 5.0  # BASE_TURN_DEG, was knocked off: the episode fails whatever its joint did
 SETTLE_S = 0.5  # a free-standing appliance comes to rest on the support before the episode starts
 __all__ = ["Episode", "Plan", "SceneBuilder", "SimScene", "draw_episode", "expert_plan", "run", "threshold"]
 
@@ -246,10 +246,11 @@ class SimScene:
         mujoco.mj_forward(self.model, self.data)
 
     def base_motion(self) -> tuple[float, float]:
-        """How far (m) the appliance's base moved and how much (degrees) it tilted since the initial state."""
+        """How far (m) the appliance's base moved and by how much (degrees) it turned, any axis, since the initial
+        state."""
         shift = float(np.linalg.norm(self.data.xpos[self.mount] - self.base_pos0))
-        z0, z1 = self.base_rot0[:, 2], self.data.xmat[self.mount].reshape(3, 3)[:, 2]
-        return shift, float(np.degrees(np.arccos(np.clip(z0 @ z1, -1.0, 1.0))))
+        rel = self.data.xmat[self.mount].reshape(3, 3) @ self.base_rot0.T
+        return shift, float(np.degrees(Rotation.from_matrix(rel).magnitude()))
 
     def joint_value(self, name: str) -> float:
         return float(self.data.qpos[self.model.jnt_qposadr[self.jid[name]]])
@@ -440,8 +441,8 @@ def run(
     want = 1.0 if ep.action == "open" else -1.0
     moved = (q1 - q0) * float(np.sign(sim.part.open - sim.part.closed)) * want
     need = threshold(sim.spec, sim.part, sim.joint_kind)
-    shift, tilt = sim.base_motion()
-    knocked = shift > BASE_SHIFT_M or tilt > BASE_TILT_DEG
+    shift, turn = sim.base_motion()
+    knocked = shift > BASE_SHIFT_M or turn > BASE_TURN_DEG
     success = bool(log is not None and moved >= need and not knocked)
     part_body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, sim.part.body)
     touched_part = bool(log is not None and part_body in log.touched_bodies)
@@ -474,7 +475,7 @@ def run(
         touched_part=touched_part,
         base="free-standing" if sim.free_base else f"mounted {MOUNTED.get(ep.object, 'on the support')}",
         base_shift_m=round(shift, 4),
-        base_tilt_deg=round(tilt, 2),
+        base_turn_deg=round(turn, 2),
         aborted=None if log is None else log.aborted,
         max_waypoint_error_m=None if log is None or not log.waypoint_errors_m else round(max(log.waypoint_errors_m), 4),
         sim_steps=0 if log is None else log.steps,

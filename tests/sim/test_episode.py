@@ -62,7 +62,7 @@ def test_a_free_standing_cabinet_stays_on_its_base(builder: SceneBuilder) -> Non
     rec = run(sim, expert_plan, row="expert")
     assert rec["base"] == "free-standing"
     assert rec["success"], rec
-    assert rec["base_shift_m"] < 0.02 and rec["base_tilt_deg"] < 5.0
+    assert rec["base_shift_m"] < 0.02 and rec["base_turn_deg"] < 5.0
 
 
 def test_doing_nothing_fails_and_says_why(builder: SceneBuilder) -> None:
