@@ -22,7 +22,6 @@ output directory (:func:`write_outputs`). Run the tests: ``pytest tests/index_bu
 from __future__ import annotations
 
 import argparse
-import importlib
 import itertools
 import json
 import math
@@ -433,7 +432,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.merge:
         return merge_main(args.merge, Path(args.out))
     from dme.data.scene_set import load_scene_set
-    from index_builder.artifact import load_artifact
 
     if args.limit is not None and args.limit < 1:
         raise SystemExit(f"--limit must be at least 1, got {args.limit}")
@@ -448,13 +446,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenes = scenes[: args.limit]
     if not scenes:
         raise SystemExit(f"{args.scenes}: no scenes of split {args.split!r}")
-    loader = None
-    if args.model_loader:
-        module, _, func = args.model_loader.partition(":")
-        loader = getattr(importlib.import_module(module), func)
-    artifact = load_artifact(args.artifact, loader)
-    if artifact.segments is None:
-        raise SystemExit(f"{args.artifact}: the artifact has no segment database; rebuild it with segments")
+    artifact = scene_path.load_scene_artifact(args.artifact, args.model_loader)
     out = Path(args.out)
     print(f"evaluate-scenes: {len(scenes)} scenes of {args.scenes} (split {args.split}), artifact {artifact.version}")
     report = evaluate_scene_set(

@@ -14,19 +14,34 @@ Run the tests: ``pytest tests/index_builder/test_scene_path.py``.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from dme.language import tokenize
-from index_builder.artifact import Artifact, ArtifactError
+from index_builder.artifact import Artifact, ArtifactError, load_artifact
 from index_builder.inputs import part_inputs
 
 
 class NoSegmentDatabaseError(ArtifactError):
     """The artifact was built without segments, so it cannot rank the candidates of a scene."""
+
+
+def load_scene_artifact(path: str | Path, model_loader: str = "") -> Artifact:
+    """An artifact for the scene path: its model loaded by ``module:function`` when given (tests), and refused
+    (SystemExit with the reason) when it has no segment database."""
+    loader = None
+    if model_loader:
+        module, _, func = model_loader.partition(":")
+        loader = getattr(importlib.import_module(module), func)
+    artifact = load_artifact(path, loader)
+    if artifact.segments is None:
+        raise SystemExit(f"{path}: the artifact has no segment database; rebuild it with segments")
+    return artifact
 
 
 def segment(

@@ -15,19 +15,15 @@ go). Pose refinement of the retrieved trajectory (e.g. ICP of the library part t
 from __future__ import annotations
 
 import argparse
-import importlib
-import sys
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dme.data.libero.objects import OBJECTS
 from dme.data.types import Gripper, Trajectory
 from dme.sim.episode import Plan, SimScene, default_builder, expert_plan, tool_frame
-from dme.sim.evaluate import evaluate, summary, table_markdown, write_outputs
+from dme.sim.evaluate import add_run_arguments, resolve_run, run_and_report
 from dme.trajectory import transform
 from index_builder import scene_path
 from index_builder.artifact import Artifact
@@ -96,66 +92,21 @@ class ArtifactPlanners:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dme sim-eval", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--artifact", default="artifacts/default", help="artifact directory (for the dme and blind rows)")
-    p.add_argument("--episodes", type=int, default=30, help="episodes in all (round robin over the objects)")
-    p.add_argument("--objects", default="", help="comma-separated objects (default: those of --split)")
-    p.add_argument("--split", choices=("val", "test", "all"), default="val")
-    p.add_argument("--rows", default=",".join(ROWS), help=f"comma-separated rows of {ROWS}")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--model-loader", default="", help="module:function loading the artifact's model (tests)")
-    p.add_argument("--no-png", action="store_true")
-    p.add_argument(
-        "--free-base", action="store_true", help="stand the appliances (not window, faucet) free on the support"
-    )
+    add_run_arguments(p, ROWS)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    split_objects = [n for n, s in OBJECTS.items() if args.split in ("all", s.split)]
-    objects = [o.strip() for o in args.objects.split(",") if o.strip()] or split_objects
-    bad = [o for o in objects if o not in split_objects]
-    if bad:
-        raise SystemExit(f"--objects: {bad} not objects of split {args.split!r} ({split_objects})")
-    names = [r.strip() for r in args.rows.split(",") if r.strip()]
-    if not names or any(r not in ROWS for r in names):
-        raise SystemExit(f"--rows: choose from {ROWS}, got {args.rows!r}")
-    if args.episodes < 1:
-        raise SystemExit(f"--episodes must be at least 1, got {args.episodes}")
+    objects, names = resolve_run(args, ROWS)
     planners: dict[str, Callable[[SimScene], Plan]] = {"expert": expert_plan}
-    if {"dme", "blind"} & set(names):
-        from index_builder.artifact import load_artifact
-
-        loader = None
-        if args.model_loader:
-            module, _, func = args.model_loader.partition(":")
-            loader = getattr(importlib.import_module(module), func)
-        artifact = load_artifact(args.artifact, loader)
-        if artifact.segments is None:
-            raise SystemExit(f"{args.artifact}: the artifact has no segment database; rebuild it with segments")
-        ap = ArtifactPlanners(artifact)
+    uses_artifact = bool({"dme", "blind"} & set(names))
+    if uses_artifact:
+        ap = ArtifactPlanners(scene_path.load_scene_artifact(args.artifact, args.model_loader))
         planners.update(dme=ap.dme, blind=ap.blind)
-    builder = default_builder()
-    print(f"sim-eval: {args.episodes} episodes of {objects}, rows {names}, seed {args.seed}", flush=True)
-    t0 = time.perf_counter()
-    records = evaluate(builder, objects, [(r, planners[r]) for r in names], args.episodes, args.seed,
-                       log=lambda s: print(s, flush=True), free_base=args.free_base)  # fmt: skip
-    meta = {
-        "artifact": args.artifact if {"dme", "blind"} & set(names) else None,
-        "objects": objects,
-        "split": args.split,
-    }
-    meta.update(
-        seed=args.seed,
-        episodes=args.episodes,
-        rows=names,
-        free_base=args.free_base,
-        wall_s=round(time.perf_counter() - t0, 1),
-    )
-    paths = write_outputs(records, Path(args.out), meta, None if args.no_png else builder, args.seed)
-    print(table_markdown(summary(records)))
-    print("wrote " + ", ".join(str(p) for p in paths.values()), file=sys.stderr)
-    return 0
+    meta = {"artifact": args.artifact if uses_artifact else None}
+    return run_and_report(args, default_builder(), objects, planners, names, meta)
 
 
 if __name__ == "__main__":

@@ -12,8 +12,10 @@ Run the tests: ``pytest tests/sim/test_evaluate.py``.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -240,3 +242,58 @@ def write_outputs(
             rollout_strip([r for r in records if r["episode"] == first], builder, seed, p)
             paths[f"rollout-{kind}"] = p
     return paths
+
+
+# ---- the command line shared by ``dme sim-eval`` (in process) and ``dme sim-eval --url`` (over HTTP) -----------
+
+
+def add_run_arguments(p: argparse.ArgumentParser, rows: Sequence[str]) -> None:
+    """The options both runners take: episodes, objects, split, rows, seed, out, no-png, free-base."""
+    p.add_argument("--episodes", type=int, default=30, help="episodes in all (round robin over the objects)")
+    p.add_argument("--objects", default="", help="comma-separated objects (default: those of --split)")
+    p.add_argument("--split", choices=("val", "test", "all"), default="val")
+    p.add_argument("--rows", default=",".join(rows), help=f"comma-separated rows of {tuple(rows)}")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--no-png", action="store_true")
+    p.add_argument(
+        "--free-base", action="store_true", help="stand the appliances (not window, faucet) free on the support"
+    )
+
+
+def resolve_run(args: argparse.Namespace, rows: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(objects, rows) of the parsed options; exits with a message naming the bad option."""
+    from dme.data.libero.objects import OBJECTS
+
+    split_objects = [n for n, s in OBJECTS.items() if args.split in ("all", s.split)]
+    objects = [o.strip() for o in args.objects.split(",") if o.strip()] or split_objects
+    bad = [o for o in objects if o not in split_objects]
+    if bad:
+        raise SystemExit(f"--objects: {bad} not objects of split {args.split!r} ({split_objects})")
+    names = [r.strip() for r in args.rows.split(",") if r.strip()]
+    if not names or any(r not in rows for r in names):
+        raise SystemExit(f"--rows: choose from {tuple(rows)}, got {args.rows!r}")
+    if args.episodes < 1:
+        raise SystemExit(f"--episodes must be at least 1, got {args.episodes}")
+    return objects, names
+
+
+def run_and_report(
+    args: argparse.Namespace,
+    builder: SceneBuilder,
+    objects: Sequence[str],
+    planners: dict[str, Callable[[SimScene], Plan]],
+    names: Sequence[str],
+    meta: dict[str, Any],
+) -> int:
+    """Run the episodes of ``names`` with their planners, write the outputs and print the table."""
+    print(f"sim-eval: {args.episodes} episodes of {list(objects)}, rows {list(names)}, seed {args.seed}", flush=True)
+    t0 = time.perf_counter()
+    records = evaluate(builder, objects, [(r, planners[r]) for r in names], args.episodes, args.seed,
+                       log=lambda s: print(s, flush=True), free_base=args.free_base)  # fmt: skip
+    meta = {**meta, "objects": list(objects), "split": args.split, "seed": args.seed, "episodes": args.episodes}
+    meta.update(rows=list(names), free_base=args.free_base, wall_s=round(time.perf_counter() - t0, 1))
+    paths = write_outputs(records, Path(args.out), meta, None if args.no_png else builder, args.seed)
+    print(table_markdown(summary(records)))
+    print("wrote " + ", ".join(str(p) for p in paths.values()), file=sys.stderr)
+    return 0

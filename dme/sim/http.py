@@ -14,21 +14,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 import urllib.error
 import urllib.parse
 import urllib.request
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dme.data.libero.objects import OBJECTS
 from dme.data.types import Gripper, Trajectory
 from dme.sim.episode import Plan, SimScene, default_builder, expert_plan
-from dme.sim.evaluate import evaluate, summary, table_markdown, write_outputs
+from dme.sim.evaluate import add_run_arguments, resolve_run, run_and_report
 
 ROWS = ("expert", "dme")
 
@@ -90,42 +87,16 @@ def build_parser() -> argparse.ArgumentParser:
         prog="dme sim-eval --url", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
     )
     p.add_argument("--url", required=True, help="the service's base URL")
-    p.add_argument("--episodes", type=int, default=30)
-    p.add_argument("--objects", default="", help="comma-separated objects (default: those of --split)")
-    p.add_argument("--split", choices=("val", "test", "all"), default="val")
-    p.add_argument("--rows", default=",".join(ROWS), help=f"comma-separated rows of {ROWS}")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True)
-    p.add_argument("--no-png", action="store_true")
-    p.add_argument("--free-base", action="store_true")
     p.add_argument("--timeout-s", type=float, default=120.0, help="per request")
+    add_run_arguments(p, ROWS)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    split_objects = [n for n, s in OBJECTS.items() if args.split in ("all", s.split)]
-    objects = [o.strip() for o in args.objects.split(",") if o.strip()] or split_objects
-    if any(o not in split_objects for o in objects):
-        raise SystemExit(f"--objects: {objects} not all objects of split {args.split!r} ({split_objects})")
-    names = [r.strip() for r in args.rows.split(",") if r.strip()]
-    if not names or any(r not in ROWS for r in names):
-        raise SystemExit(f"--rows: choose from {ROWS}, got {args.rows!r}")
-    if args.episodes < 1:
-        raise SystemExit(f"--episodes must be at least 1, got {args.episodes}")
-    builder = default_builder()
+    objects, names = resolve_run(args, ROWS)
     planners = {"expert": expert_plan, "dme": http_planner(args.url, args.timeout_s)}
-    t0 = time.perf_counter()
-    records = evaluate(
-        builder, objects, [(r, planners[r]) for r in names], args.episodes, args.seed,
-        log=lambda s: print(s, flush=True), free_base=args.free_base,
-    )  # fmt: skip
-    meta = {"url": args.url, "objects": objects, "split": args.split, "seed": args.seed, "episodes": args.episodes}
-    meta.update(rows=names, free_base=args.free_base, wall_s=round(time.perf_counter() - t0, 1))
-    paths = write_outputs(records, Path(args.out), meta, None if args.no_png else builder, args.seed)
-    print(table_markdown(summary(records)))
-    print("wrote " + ", ".join(str(p) for p in paths.values()), file=sys.stderr)
-    return 0
+    return run_and_report(args, default_builder(), objects, planners, names, {"url": args.url})
 
 
 if __name__ == "__main__":
