@@ -21,7 +21,6 @@ from dme.commands import (
     build_scenes,
     dtw_matrix,
     evaluate,
-    evaluate_scenes,
     evaluate_segmentation,
     external,
     report,
@@ -42,7 +41,6 @@ COMMANDS = [
     tsne,
     seeds,
     build_scenes,
-    evaluate_scenes,
     external,
     sim_eval,
 ]

@@ -13,17 +13,15 @@ this process (:mod:`dme.sim.http`).
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import os
-import sys
+
+from dme.commands.external import MODULE_OWNED, exec_command
 
 NAME = "sim-eval"
-TARGET = "index_builder"  # python -m TARGET NAME ...
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = subparsers.add_parser(
-        NAME, help="closed-loop success in MuJoCo (expert, dme, blind rows)", add_help=False, prefix_chars="\0"
+        NAME, help=MODULE_OWNED[NAME][3] + " (expert, dme, blind rows)", add_help=False, prefix_chars="\0"
     )
     p.add_argument("argv", nargs=argparse.REMAINDER)
 
@@ -33,22 +31,10 @@ def uses_service(argv: list[str]) -> bool:
     return any(a == "--url" or a.startswith("--url=") for a in argv)
 
 
-def command_line(argv: list[str]) -> list[str]:
-    """The process that runs ``dme sim-eval ARGV``; SystemExit when the index builder is not installed."""
-    for module in (TARGET, "faiss"):
-        if importlib.util.find_spec(module) is None:
-            raise SystemExit(f"dme {NAME}: {module!r} is not installed (pip install dme)")
-    return [sys.executable, "-m", TARGET, NAME, *argv]
-
-
 def run(args: argparse.Namespace) -> int:
     """Replace this process with the evaluation's (its exit status and signals are then its own)."""
     if uses_service(list(args.argv)):
         from dme.sim.http import main
 
         return main(list(args.argv))
-    cmd = command_line(list(args.argv))
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os.execv(cmd[0], cmd)
-    return 0  # not reached
+    return exec_command(NAME, list(args.argv))

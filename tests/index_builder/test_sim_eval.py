@@ -56,8 +56,10 @@ def test_command_writes_report_and_table(tiny: Path, tmp_path: Path) -> None:
 
 
 def test_dme_command_routes_to_the_right_process() -> None:
-    from dme.commands.sim_eval import command_line, uses_service
+    from dme.commands.external import command_line
+    from dme.commands.sim_eval import uses_service
 
-    assert command_line(["--out", "x"])[1:4] == ["-m", "index_builder", "sim-eval"]
+    assert command_line("sim-eval", ["--out", "x"])[1:4] == ["-m", "index_builder", "sim-eval"]
+    assert command_line("evaluate-scenes", ["--out", "x"])[1:4] == ["-m", "index_builder", "evaluate-scenes"]
     assert uses_service(["--url", "http://h:8000", "--out", "x"]) and uses_service(["--url=http://h"])
     assert not uses_service(["--out", "x"])
