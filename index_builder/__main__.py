@@ -1,6 +1,6 @@
 import sys
 
-if sys.argv[1:2] == ["evaluate-scenes"]:  # `dme evaluate-scenes` runs here (dme.commands.evaluate_scenes)
+if sys.argv[1:2] == ["evaluate-scenes"]:  # `dme evaluate-scenes` runs here (dme.commands.external)
     from index_builder.evaluate_scenes import main
 
     raise SystemExit(main(sys.argv[2:]))
