@@ -573,7 +573,8 @@ def choose_parts_for_manual(
     grids = candidate_grids(candidates)
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     feats = candidate_features(scene_points, candidates, origin)
-    ext = extents_of([c.points for c in candidates])  # type: ignore[attr-defined]
+    sized = db.config.size_sigma > 0 and db.extents is not None
+    ext = extents_of([c.points for c in candidates]) if sized else None  # type: ignore[attr-defined]
     probs = []
     for k, tokens in enumerate(steps_tokens):
         pt = None if pointed is None else pointed[k]
