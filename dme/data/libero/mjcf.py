@@ -1,8 +1,8 @@
 """Load an MJCF model with MuJoCo, pose its joints, and take each visual geom as a triangle mesh in world pose.
 
 The MJCF is patched before compiling, for geometry only: textures are dropped (some LIBERO files name one texture
-twice, and none is needed to see shape) and the compiler gets a lower bound on mass and inertia (some metaworld-
-style files compute inertia from a geom group that is empty, which MuJoCo refuses for moving bodies). Joint values
+twice, and none is needed to see shape) and the compiler gets a lower bound on mass and inertia (some
+files compute inertia from a geom group that is empty, which MuJoCo refuses for moving bodies). Joint values
 are set in ``qpos`` and ``mj_forward`` puts every body where the joints say.
 
     from dme.data.libero.mjcf import ArticulatedModel
@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 import open3d as o3d
 
-VISUAL_GROUP = 1  # LIBERO / metaworld put visual meshes in geom group 1 and collision shapes in group 0
+VISUAL_GROUP = 1  # the LIBERO files put visual meshes in geom group 1 and collision shapes in group 0
 
 
 @dataclass(frozen=True)

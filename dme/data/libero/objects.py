@@ -287,7 +287,7 @@ def _window() -> ObjectSpec:
 
 def _faucet() -> ObjectSpec:
     # a lever on a hinge about the vertical axis; at 0 it points to the front, positive values swing its end to the
-    # right (seen from the front), counter-clockwise seen from above: metaworld's "faucet open" direction
+    # right (seen from the front), counter-clockwise seen from above; we call that direction "on" (our choice)
     on = Phrases(
         "turn_ccw",
         (
