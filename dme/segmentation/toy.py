@@ -134,3 +134,14 @@ def toy_scene(name: str = "box_lever_handle", n_points: int = 50_000, seed: int 
     points = np.stack([points[:, 0], points[:, 2], -points[:, 1]], axis=1)  # camera → z-up scene frame
     order = rng.permutation(len(points))
     return Scene(f"toy_{name}", points[order].astype(np.float32), labels[order], part_names, np.zeros(3), kind=name)
+
+
+def two_knobs_scene(n_points: int = 20_000, gap_m: float = 0.12) -> Scene:
+    """``panel_knob`` with a second, identical knob ``gap_m`` to its left (−x): labels 0 = the right knob, 1 = the
+    left one; for location words ("the left knob"), which must tell identical parts apart."""
+    base = toy_scene("panel_knob", n_points)
+    knob = base.labels == 0
+    shift = np.array([-gap_m, 0.0, 0.0], np.float32)
+    pts = np.concatenate([base.points, base.points[knob] + shift])
+    labels = np.concatenate([base.labels, np.full(int(knob.sum()), 1, np.int32)])
+    return Scene("two_knobs", pts, labels, ("knob_right", "knob_left"), base.sensor_origin)

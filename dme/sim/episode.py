@@ -50,7 +50,7 @@ from scipy.spatial.transform import Rotation
 
 from dme.data.libero.mjcf import ArticulatedModel, PosedGeom, _patched_xml
 from dme.data.libero.objects import ObjectSpec, PartSpec
-from dme.data.libero.scenes import BuildConfig, SceneBuilder, _box_mesh, _dropout, _rng, _yaw
+from dme.data.libero.scenes import BuildConfig, SceneBuilder, _box_mesh, _dropout, _rng, _yaw, draw_sensor_pose
 from dme.data.types import Gripper, Trajectory
 from dme.sensing.depth_camera import DepthView, LabelledMesh, SensorPose, render_depth_view
 from dme.sim.executor import MAX_HALF_OPENING, PAD_HALF, ExecutionLog, ExecutorConfig, add_gripper, execute
@@ -133,13 +133,7 @@ def draw_episode(builder: SceneBuilder, name: str, index: int, seed: int) -> Epi
     shift = np.array([0.0, 0.0, top]) - rot @ obj.center
     closed = obj.closed_vertices @ rot.T + shift
     lo, hi = closed.min(0), closed.max(0)
-    front, lateral = rot @ np.array([0.0, -1.0, 0.0]), rot @ np.array([1.0, 0.0, 0.0])
-    centre = (lo + hi) / 2
-    front_face = centre + front * (hi[1] - lo[1]) / 2
-    side = float(rng.uniform(*cfg.side)) * (1.0 if rng.random() < 0.5 else -1.0)
-    origin = front_face + front * float(rng.uniform(*cfg.distance)) + lateral * side
-    origin[2] = top + float(rng.uniform(*cfg.height))
-    look_at = centre + rng.normal(0.0, cfg.look_jitter, 3)
+    pose = draw_sensor_pose(rng, cfg, rot, lo, hi, top)
     return Episode(
         id=f"{name}-e{index}",
         object=name,
@@ -151,8 +145,8 @@ def draw_episode(builder: SceneBuilder, name: str, index: int, seed: int) -> Epi
         yaw_deg=yaw,
         support_height=top,
         wall_gap=float(rng.uniform(0.10, 0.15)),
-        sensor_origin=(float(origin[0]), float(origin[1]), float(origin[2])),
-        look_at=(float(look_at[0]), float(look_at[1]), float(look_at[2])),
+        sensor_origin=tuple(float(v) for v in pose.origin),  # type: ignore[arg-type]
+        look_at=tuple(float(v) for v in pose.look_at),  # type: ignore[arg-type]
         margin=float(rng.uniform(*cfg.margin)),
         render_seed=int(rng.integers(2**31)),
     )

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dme.data.types import Scene
 from dme.language import tokenize
 from dme.language_encoder import DIM, ENCODER_ID, embed_tokens
 from dme.segmentation.candidates import SegmentationConfig
@@ -23,7 +22,7 @@ from dme.segmentation.ranking import (
     sparse_grids,
 )
 from dme.segmentation.scenes import segment_scene
-from dme.segmentation.toy import toy_scene
+from dme.segmentation.toy import two_knobs_scene
 
 TRAINING = ("pull out the drawer", "turn the faucet on", "push the button")
 
@@ -124,12 +123,7 @@ def test_database_from_training_segments_embeds_the_kept_instructions() -> None:
 
 def test_left_and_right_knob_still_flip_with_minilm() -> None:
     """Location words are read from the tokens whatever the language similarity (spatial_preference)."""
-    base = toy_scene("panel_knob", 20_000)
-    knob = base.labels == 0
-    shift = np.array([-0.12, 0.0, 0.0], np.float32)  # a second, identical knob 12 cm to the left (−x)
-    pts = np.concatenate([base.points, base.points[knob] + shift])
-    labels = np.concatenate([base.labels, np.full(int(knob.sum()), 1, np.int32)])
-    scene = Scene("two_knobs", pts, labels, ("knob_right", "knob_left"), base.sensor_origin)
+    scene = two_knobs_scene(20_000)  # a second, identical knob 12 cm to the left (−x) of the first
     seg = segment_scene(scene, SegmentationConfig())
     db = SegmentDatabase.from_segments(
         [seg.candidates[int(np.argmax(seg.iou[:, 0]))].part_points()],

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from dme.data.synthetic import SyntheticConfig, generate
-from dme.data.types import Scene
 from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.ranking import (
@@ -22,7 +21,7 @@ from dme.segmentation.ranking import (
     score_candidates,
 )
 from dme.segmentation.scenes import part_index, segment_scene, segment_scenes
-from dme.segmentation.toy import toy_scene
+from dme.segmentation.toy import two_knobs_scene
 from dme.segmentation.tuning import TuningGrid, _groups, tune_ranking_config
 
 SENSOR = np.array([0.0, -1.0, 0.5])  # looking along +y: the user's right is +x, up is +z
@@ -30,12 +29,7 @@ TARGET = np.array([0.0, 0.0, 0.5])
 
 
 def test_left_and_right_words_separate_identical_knobs() -> None:
-    base = toy_scene("panel_knob", 20_000)
-    knob = base.labels == 0
-    shift = np.array([-0.12, 0.0, 0.0], np.float32)  # a second, identical knob 12 cm to the left (−x)
-    pts = np.concatenate([base.points, base.points[knob] + shift])
-    labels = np.concatenate([base.labels, np.full(int(knob.sum()), 1, np.int32)])
-    scene = Scene("two_knobs", pts, labels, ("knob_right", "knob_left"), base.sensor_origin)
+    scene = two_knobs_scene(20_000)  # a second, identical knob 12 cm to the left (−x) of the first
     seg = segment_scene(scene, SegmentationConfig())
     db = SegmentDatabase.from_segments(
         [seg.candidates[int(np.argmax(seg.iou[:, 0]))].part_points()], [True], [(0, tokenize("turn the knob"))]

@@ -132,6 +132,22 @@ class _Loaded:
     wheels: tuple[int, ...]
 
 
+def draw_sensor_pose(
+    rng: np.random.Generator, cfg: BuildConfig, rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, top: float
+) -> SensorPose:
+    """A seeded sensor pose in front of an object whose closed bounding box is ``lo``–``hi`` (world frame, yawed by
+    ``rot``) standing on a support at height ``top``: ``cfg.distance`` in front of its front face, ``cfg.side`` to a
+    random side, ``cfg.height`` above the support, looking at its centre with ``cfg.look_jitter``."""
+    front = rot @ np.array([0.0, -1.0, 0.0])
+    lateral = rot @ np.array([1.0, 0.0, 0.0])
+    centre = (lo + hi) / 2
+    front_face = centre + front * (hi[1] - lo[1]) / 2
+    side = float(rng.uniform(*cfg.side)) * (1.0 if rng.random() < 0.5 else -1.0)
+    origin = front_face + front * float(rng.uniform(*cfg.distance)) + lateral * side
+    origin[2] = top + float(rng.uniform(*cfg.height))
+    return SensorPose(origin, centre + rng.normal(0.0, cfg.look_jitter, 3))
+
+
 @dataclass
 class SceneBuilder:
     """Loads objects (fetching their assets once) and renders scenes of them."""
@@ -227,15 +243,7 @@ class SceneBuilder:
             clutter_names.append(str(cname))
 
         # the sensor
-        front = rot @ np.array([0.0, -1.0, 0.0])
-        lateral = rot @ np.array([1.0, 0.0, 0.0])
-        centre = (closed_lo + closed_hi) / 2
-        front_face = centre + front * (closed_hi[1] - closed_lo[1]) / 2
-        side = float(rng.uniform(*cfg.side)) * (1.0 if rng.random() < 0.5 else -1.0)
-        origin = front_face + front * float(rng.uniform(*cfg.distance)) + lateral * side
-        origin[2] = top + float(rng.uniform(*cfg.height))
-        look_at = centre + rng.normal(0.0, cfg.look_jitter, 3)
-        pose = SensorPose(origin, look_at)
+        pose = draw_sensor_pose(rng, cfg, rot, closed_lo, closed_hi, top)
         full = render_depth_view(meshes, pose, cfg.camera, seed=int(rng.integers(2**31)))
 
         box_lo = np.array([lo[0] - margin, lo[1] - margin, top - 0.02])
@@ -255,7 +263,7 @@ class SceneBuilder:
         meta: dict[str, Any] = {
             "state": state,
             "view": view,
-            "sensor_look_at": [float(x) for x in look_at],
+            "sensor_look_at": [float(x) for x in pose.look_at],
             "sensor_up": [0.0, 0.0, 1.0],
             "support": "counter" if counter else "table",
             "support_height": top,
