@@ -41,7 +41,7 @@ from index_builder.artifact import (
 )
 from index_builder.faiss_index import IndexConfig, build_index, recall_at_1
 from index_builder.inputs import part_inputs, trajectory_embeddings
-from index_builder.library import Library, LibraryEntry
+from index_builder.library import Library, LibraryEntry, downsample_part
 
 PACKAGES = ("dme", "numpy", "faiss-cpu", "torch", "open3d", "safetensors")
 
@@ -98,6 +98,25 @@ def library_entries(ds: Dataset) -> tuple[list[int], list[LibraryEntry]]:
             )
         )
     return rows, entries
+
+
+def library_part_clouds(ds: Dataset, entries: list[LibraryEntry]) -> tuple[list[np.ndarray], list[int]]:
+    """One down-sampled part cloud (part frame) per distinct (object, part) of the library's pairs, and each
+    row's index into them (−1 when its pair has no part points): the library's part points, for pose refinement."""
+    clouds: list[np.ndarray] = []
+    index: dict[tuple[str, str | None], int] = {}
+    of_row = []
+    for e in entries:
+        part = ds.pair_by_id[e.pair_id].part
+        if part is None:
+            of_row.append(-1)
+            continue
+        key = (e.object_id, e.part_name)
+        if key not in index:
+            index[key] = len(clouds)
+            clouds.append(downsample_part(part.points))
+        of_row.append(index[key])
+    return clouds, of_row
 
 
 def embed_in_batches(fn: Any, x: np.ndarray, batch_size: int, desc: str) -> np.ndarray:
@@ -222,7 +241,8 @@ def build_artifact(
 
     vectors = np.stack([encode(t) for t in tqdm(trajs, desc="encode", unit="traj", file=sys.stderr)])
     embeddings = embed_in_batches(lambda v: trajectory_embeddings(model, v), vectors, config.batch_size, "embed")
-    library = Library.from_trajectories(trajs, vectors, embeddings, entries)
+    clouds, part_of_row = library_part_clouds(ds, entries)
+    library = Library.from_trajectories(trajs, vectors, embeddings, entries, clouds, part_of_row)
     print(f"build-index: indexing {len(library)} trajectories ({config.index.kind})", file=sys.stderr)
     index = build_index(embeddings, library.ids, config.index)
 
