@@ -24,7 +24,8 @@ import numpy as np
 
 from dme.data.synthetic import SyntheticConfig, generate
 from dme.segmentation.candidates import SegmentationConfig, generate_candidates
-from dme.segmentation.ranking import build_segment_database, score_candidates
+from dme.segmentation.scoring import score_candidates
+from dme.segmentation.training_segments import build_segment_database
 
 STAGES = ("downsample", "planes", "normals", "don", "clustering", "completion", "region_grow", "frames", "ranking")
 

@@ -19,8 +19,10 @@ from dme.data import load_dataset
 from dme.data.scene_set import load_scene_set
 from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig, candidate_iou, generate_candidates
-from dme.segmentation.ranking import RankingConfig, build_segment_database, choose_parts_for_manual
+from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scenes import segment_scenes
+from dme.segmentation.scoring import choose_parts_for_manual
+from dme.segmentation.training_segments import build_segment_database
 
 
 def main() -> None:

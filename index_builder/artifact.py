@@ -291,7 +291,7 @@ def default_model_loader(path: Path) -> Any:
 def load_segment_database(path: Path) -> Any:
     """The artifact's segment database; a database ranking with the sentence encoder loads the encoder now (once
     per process), so the first scene request does not pay for it."""
-    from dme.segmentation.ranking import SegmentDatabase
+    from dme.segmentation.segment_database import SegmentDatabase
 
     db = SegmentDatabase.load(path)
     if db.config.language != "bow":

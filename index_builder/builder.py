@@ -151,23 +151,24 @@ def build_segment_database(
     its instruction similarity (``RankingConfig.language``: with minilm or both the training instructions' sentence
     embeddings are stored in the file, with the encoder's id).
 
-    Uses :func:`dme.segmentation.ranking.build_segment_database` (labelled parts plus the candidates of the
-    training scenes, fitted feature weights); without it, or for a dataset without scenes, a database of the
+    Uses :func:`dme.segmentation.training_segments.build_segment_database` (labelled parts plus the candidates of
+    the training scenes, fitted feature weights); for a dataset without scenes, a database of the
     labelled parts and their instructions only (every segment manipulable, feature weights zero). ``segmentation``
     and ``ranking_settings``: settings of ``SegmentationConfig`` and ``RankingConfig`` (the database records both,
     so the service segments and ranks scenes as its training candidates were)."""
     from dme.language_encoder import instruction_text
-    from dme.segmentation import ranking
     from dme.segmentation.candidates import segmentation_config_from_dict
+    from dme.segmentation.ranking_config import RankingConfig
+    from dme.segmentation.segment_database import SegmentDatabase
+    from dme.segmentation.training_segments import build_segment_database as database_of_scenes
 
     try:
         seg_config = segmentation_config_from_dict(segmentation or {})
-        rank_config = ranking.RankingConfig(**{**(ranking_settings or {}), "language": language})
+        rank_config = RankingConfig(**{**(ranking_settings or {}), "language": language})
     except (TypeError, ValueError) as exc:
         raise ArtifactError(f"segmentation/ranking settings: {exc}") from None
-    builder = getattr(ranking, "build_segment_database", None)
-    if builder is not None and ds.scenes:
-        db = builder(ds, set(ds.folds), rank_config, seg_config)
+    if ds.scenes:
+        db = database_of_scenes(ds, set(ds.folds), rank_config, seg_config)
     else:
         index: dict[tuple[str, str], int] = {}
         points, instructions, texts = [], [], []
@@ -184,9 +185,7 @@ def build_segment_database(
             print("build-index: dataset has no part point clouds; no segment database", file=sys.stderr)
             return False
         names = [f"{o}/{p}" for o, p in index]
-        db = ranking.SegmentDatabase.from_segments(
-            points, [True] * len(points), instructions, rank_config, names, texts
-        )
+        db = SegmentDatabase.from_segments(points, [True] * len(points), instructions, rank_config, names, texts)
     db.segmentation = seg_config  # the service segments scenes with the settings asked for
     print(f"build-index: segment database with {len(db)} segments (language {language})", file=sys.stderr)
     db.save(tmp / SEGMENTS_FILE)
@@ -214,10 +213,15 @@ def write_library_dtw(trajs: list[Any], tmp: Path, max_n: int) -> bool:
 
 
 def build_artifact(
-    config: BuildConfig, out: Path | str, model_loader: ModelLoader | None = None, dataset: Dataset | None = None
+    config: BuildConfig,
+    out: Path | str,
+    model_loader: ModelLoader | None = None,
+    dataset: Dataset | None = None,
+    manifest_extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Build and atomically publish an artifact at ``out``; returns its manifest. ``dataset`` (already loaded)
-    replaces loading ``config.dataset`` by name."""
+    replaces loading ``config.dataset`` by name; ``manifest_extra``: more manifest fields (a user library's
+    ``library_version`` and ``lineage``, :mod:`index_builder.user_library`)."""
     out = Path(out)
     t0 = time.perf_counter()
     ckpt = Path(config.checkpoint)
@@ -277,6 +281,7 @@ def build_artifact(
             "index": {"kind": config.index.kind, "ntotal": int(index.ntotal), "recall_at_1_vs_exact": recall},
             "segments": bool(has_segments),
             "dtw_matrix": has_dtw,
+            **(manifest_extra or {}),
         }
         print("build-index: hashing files and writing manifest", file=sys.stderr)
         manifest = write_manifest(tmp, info)

@@ -59,7 +59,7 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=JSON",
-        help="ranking setting (dme.segmentation.ranking.RankingConfig), e.g. --ranking size_sigma=0.5",
+        help="ranking setting (dme.segmentation.ranking_config.RankingConfig), e.g. --ranking size_sigma=0.5",
     )
     return parser
 

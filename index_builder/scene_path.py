@@ -68,7 +68,7 @@ def choose(
             f"artifact {artifact.version} has no segment database, so scenes cannot be segmented; "
             "send a pre-segmented part to /v1/infer/part or rebuild the artifact with segments"
         )
-    from dme.segmentation.ranking import choose_parts_for_manual
+    from dme.segmentation.scoring import choose_parts_for_manual
 
     picks = choose_parts_for_manual(points, cands, [tokenize(t) for t in instructions], db, origin)
     return [(cands[i], float(s)) for i, s in picks]

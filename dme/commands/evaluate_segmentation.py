@@ -40,7 +40,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     from dme.segmentation.evaluate import ablation_markdown, fold_predictors, report_markdown, segmentation_report
-    from dme.segmentation.ranking import PAPER_RANKING
+    from dme.segmentation.ranking_config import PAPER_RANKING
 
     ds = dataset_from_args(args)
     if not ds.scenes:

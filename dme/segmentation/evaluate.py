@@ -13,7 +13,7 @@ Per held-out pair (a part + instruction whose object has a labelled scene):
   stage — 83.3% segmentation, 91.1% inference, 86.4% execution, 39/60 end to end);
 * identical parts (another part of the same category on the object, e.g. a left and a right handle) can only be
   told apart by the paper's optional pointed 3D point: ``pointing_sigma`` simulates it for those pairs;
-* manual success — the same with :func:`~.ranking.choose_parts_for_manual` over each manual's steps;
+* manual success — the same with :func:`~.scoring.choose_parts_for_manual` over each manual's steps;
 * trajectory accuracy (when ``predict`` is given) — the trajectory predicted for the chosen candidate (in the
   candidate's frame) is mapped into the true part's frame (``T_part⁻¹ · T_cand``) and compared with the pair's
   expert demonstration: DTW-MT < 10.
@@ -35,15 +35,12 @@ import numpy as np
 from dme.data.dataset import Dataset
 from dme.data.types import Pair, Part, Trajectory
 from dme.segmentation.candidates import SegmentationConfig
-from dme.segmentation.ranking import (
-    RankingConfig,
-    build_segment_database,
-    candidate_features,
-    candidate_grids,
-    choose_parts_for_manual,
-    score_candidates,
-)
+from dme.segmentation.grid_features import candidate_grids
+from dme.segmentation.ranking_config import RankingConfig
+from dme.segmentation.scene_features import candidate_features
 from dme.segmentation.scenes import SceneSegmentation, part_index, segment_scenes
+from dme.segmentation.scoring import choose_parts_for_manual, score_candidates
+from dme.segmentation.training_segments import build_segment_database
 from dme.segmentation.tuning import tune_ranking_config
 
 PAPER_ROBOT = {"segmentation": 83.3, "inference": 91.1, "execution": 86.4}
@@ -161,7 +158,7 @@ ABLATIONS = ("psi_pc", "psi_lang", "psi_feat", "pc_plus_lang", "no_spatial")
 
 
 def _ablation_scores(terms: Any) -> dict[str, np.ndarray]:
-    """Per-term ablation of ψ (rows of :class:`~.ranking.RankingTerms`): each term alone, ψ_pc + ψ_lang without
+    """Per-term ablation of ψ (rows of :class:`~.scoring.RankingTerms`): each term alone, ψ_pc + ψ_lang without
     ψ_feat, and the full ψ without the spatial-word multiplier (pointing, when simulated, stays in the last two)."""
     spatial = terms.spatial if terms.spatial is not None else np.ones_like(terms.score)
     return {

@@ -15,7 +15,8 @@ other groups, and a pair counts as a success when its top candidate has IoU ≥ 
 * stage 2: ``spatial_weight`` × ``spatial_ratio`` (the location words) for the stage-1 winner.
 
 Ties keep the earlier grid entry; the grids list the base configuration's values first. The result is a copy of
-the base :class:`~.ranking.RankingConfig` with the chosen values and ``info`` (successes per entry, groups, pairs).
+the base :class:`~.ranking_config.RankingConfig` with the chosen values and ``info`` (successes per entry, groups,
+pairs).
 
 Run the tests: ``pytest tests/segmentation/test_tuning.py``.
 """
@@ -31,17 +32,15 @@ import numpy as np
 from tqdm import tqdm
 
 from dme.data.dataset import Dataset
-from dme.segmentation.ranking import (
-    RankingConfig,
-    TrainingSegments,
-    candidate_grids,
-    collect_training_segments,
-    database_from_training_segments,
-    segment_grid,
-    sparse_grids,
-)
+from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse_grids
+from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scenes import SceneSegmentation, part_index
 from dme.segmentation.spatial import spatial_preference
+from dme.segmentation.training_segments import (
+    TrainingSegments,
+    collect_training_segments,
+    database_from_training_segments,
+)
 
 
 @dataclass(frozen=True)

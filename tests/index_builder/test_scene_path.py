@@ -66,7 +66,7 @@ def test_segmentation_follows_the_segment_database(setup) -> None:  # type: igno
     from dataclasses import replace
 
     from dme.segmentation.candidates import SegmentationConfig, generate_candidates
-    from dme.segmentation.ranking import SegmentDatabase
+    from dme.segmentation.segment_database import SegmentDatabase
 
     art, scene = setup["with"], setup["scene"]
     plain = scene_path.segment(scene.points, scene.sensor_origin, artifact=art)

@@ -11,18 +11,13 @@ import pytest
 from dme.language import tokenize
 from dme.language_encoder import DIM, ENCODER_ID, embed_tokens
 from dme.segmentation.candidates import SegmentationConfig
-from dme.segmentation.ranking import (
-    RankingConfig,
-    SegmentDatabase,
-    TrainingSegments,
-    database_from_training_segments,
-    rank_candidates,
-    score_candidates,
-    segment_grid,
-    sparse_grids,
-)
+from dme.segmentation.grid_features import segment_grid, sparse_grids
+from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scenes import segment_scene
+from dme.segmentation.scoring import rank_candidates, score_candidates
+from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.toy import two_knobs_scene
+from dme.segmentation.training_segments import TrainingSegments, database_from_training_segments
 
 TRAINING = ("pull out the drawer", "turn the faucet on", "push the button")
 

@@ -6,7 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from dme.segmentation.ranking import RankingConfig, SegmentDatabase, score_candidates
+from dme.segmentation.ranking_config import RankingConfig
+from dme.segmentation.scoring import score_candidates
+from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.size import principal_extents, size_similarity
 
 

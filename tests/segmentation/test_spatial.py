@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dme.language import tokenize
-from dme.segmentation.ranking import PAPER_RANKING, RankingConfig
+from dme.segmentation.ranking_config import PAPER_RANKING, RankingConfig
 from dme.segmentation.spatial import LocationTerm, location_terms, spatial_preference, spatial_words
 
 SENSOR = np.array([0.0, -1.0, 0.5])  # looking along +y: the user's right is +x, up is +z

@@ -10,18 +10,16 @@ import pytest
 from dme.data.synthetic import SyntheticConfig, generate
 from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig
-from dme.segmentation.ranking import (
-    PAPER_RANKING,
-    RankingConfig,
-    SegmentDatabase,
+from dme.segmentation.ranking_config import PAPER_RANKING, RankingConfig
+from dme.segmentation.scenes import part_index, segment_scene, segment_scenes
+from dme.segmentation.scoring import rank_candidates, score_candidates
+from dme.segmentation.segment_database import SegmentDatabase
+from dme.segmentation.toy import two_knobs_scene
+from dme.segmentation.training_segments import (
     build_segment_database,
     collect_training_segments,
     database_from_training_segments,
-    rank_candidates,
-    score_candidates,
 )
-from dme.segmentation.scenes import part_index, segment_scene, segment_scenes
-from dme.segmentation.toy import two_knobs_scene
 from dme.segmentation.tuning import TuningGrid, _groups, tune_ranking_config
 
 SENSOR = np.array([0.0, -1.0, 0.5])  # looking along +y: the user's right is +x, up is +z

@@ -1,0 +1,43 @@
+"""The ranking constants (:class:`RankingConfig`) and the paper's form of ψ (``PAPER_RANKING``).
+
+    from dme.segmentation.ranking_config import RankingConfig
+    cfg = RankingConfig(size_sigma=0.5, language="both")
+
+What each constant does is described in :mod:`dme.segmentation.scoring`; the defaults are the paper-like
+k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3; :mod:`.tuning` chooses them on training objects.
+
+Run the tests: ``pytest tests/segmentation/test_ranking.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+RANKING_LANGUAGES = ("bow", "minilm", "both")
+
+
+@dataclass(frozen=True)
+class RankingConfig:
+    k_p: int = 5
+    k_l: int = 5
+    beta: float = 8.0  # weight of the language term in ψ_pc (not given in the paper; swept 0.5–20 on synthetic folds)
+    non_manipulable_value: float = 0.0
+    pointed_sigma: float = 0.05  # m
+    negative_iou: float = 0.2  # training candidates with IoU below this with every part are non-manipulable
+    positive_iou: float = 0.5
+    # ψ = ψ_feat^feat_power · (ψ_pc + lang_weight · ψ_lang) · spatial; feat_power = lang_weight = 1 and
+    # spatial_weight = 0 is the paper's form
+    feat_power: float = 1.0
+    lang_weight: float = 1.0
+    spatial_weight: float = 0.9  # λ of the spatial-word term (left/right/top/bottom/middle; see spatial_preference)
+    spatial_ratio: float = 0.3  # candidates with ψ ≥ ratio · max ψ compete on position
+    # σ (log units) of the size similarity multiplying every grid cosine (:mod:`.size`); 0 = off (the paper)
+    size_sigma: float = 0.0
+    language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
+
+    def __post_init__(self) -> None:
+        if self.language not in RANKING_LANGUAGES:
+            raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
+
+
+PAPER_RANKING = RankingConfig(spatial_weight=0.0)  # the paper's ψ with the previous constants (no location words)

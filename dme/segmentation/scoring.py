@@ -1,0 +1,164 @@
+"""Segment ranking (docs/method.md §3 "Segment ranking"): which candidate is the part an instruction is about.
+
+    from dme.segmentation.scoring import rank_candidates
+    ranked = rank_candidates(scene.points, result.candidates, tokenize("pull the lever"), db, scene.sensor_origin)
+
+Score of candidate c for instruction l:  ψ(c, l) = ψ_feat(c)^a · (ψ_pc(c, l) + w · ψ_lang(c, l)) · s(c, l); the paper's
+form has a = w = 1 and no s (``PAPER_RANKING``); a = ``feat_power``, w = ``lang_weight``, and s, the location-word
+multiplier, are ours (below).
+
+* ψ_pc: mean over the ``k_p`` training segments most similar to c (cosine of occupancy grids) of
+  ``sim_grid + β · sim_lang(best instruction of that segment, l)``; a non-manipulable segment (a candidate of a
+  training scene that is no part) contributes the set value ``non_manipulable_value`` instead.
+* ψ_lang: over the ``k_l`` training instructions most similar to l, the grid cosine between their
+  (expert/labelled) segment and c, averaged with the language similarities as weights (our choice: an unweighted
+  mean lets the k_l-th, barely related instruction count as much as an identical one).
+* ψ_feat = sigmoid(wᵀφ(c)), φ = [facing the sensor (cos of the angle between the body normal and the line to the
+  sensor), on the object's front (that angle < 45°), reach from an imaginary 170 cm person (distance to a
+  shoulder 0.2 m below the sensor), distance from the central view ray, 1]; w is fitted by logistic regression on
+  the candidates of training scenes (IoU ≥ 0.5 with a labelled part = positive).
+* an optional pointed 3D point multiplies ψ by exp(−d²/(2σ²)), d = distance of the candidate to it (separates
+  identical parts; a fixed kernel since training scenes have no pointing).
+* s (:func:`.spatial.spatial_preference`, ours): instructions often say which of several identical parts ("the left
+  handle", "the top knob": 118 of the 244 synthetic and 47 of the 246 real-pack instructions have left / right /
+  top / bottom / middle); the candidates within ``spatial_ratio`` of the best ψ are ordered along the user's right
+  (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words, or when a
+  pointed point is given (it says where more precisely; ordering the overlapping candidates of the pointed part by
+  position only picks sub-segments: with simulated pointing the words lower ranking given segmentation), s = 1.
+* size (:mod:`.size`, ours; ``size_sigma`` > 0): every grid cosine is multiplied by the size similarity of the
+  candidate's principal extents to the segment's, so a housing or a door does not match a button's grid.
+* the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
+  chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
+  k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
+
+Grids: the full 100³ grid of the paper (``dme.grids.full_grid`` of the part alone, no context cells: candidates
+
+The grids are those of :mod:`.grid_features`, the instruction similarity that of :mod:`.instruction_features`
+(``RankingConfig.language``), the features φ those of :mod:`.scene_features`; the location words of s are read from
+the tokens in every mode.
+
+Run the tests: ``pytest tests/segmentation/test_ranking.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linear_sum_assignment
+
+from dme.segmentation.grid_features import candidate_grids
+from dme.segmentation.scene_features import candidate_features
+from dme.segmentation.segment_database import SegmentDatabase
+from dme.segmentation.size import extents_of, size_similarity
+from dme.segmentation.spatial import spatial_preference
+
+
+@dataclass(eq=False)
+class RankingTerms:
+    """All terms of ψ per candidate, for inspection and for manuals."""
+
+    score: np.ndarray  # (C,)
+    psi_pc: np.ndarray
+    psi_lang: np.ndarray
+    psi_feat: np.ndarray
+    pointing: np.ndarray
+    spatial: np.ndarray | None = None  # the location-word multiplier (ones when unused)
+
+
+def score_candidates(
+    scene_points: np.ndarray,
+    candidates: Sequence[object],
+    instruction_tokens: Sequence[str],
+    db: SegmentDatabase,
+    sensor_origin: np.ndarray | None = None,
+    pointed: np.ndarray | None = None,
+    grids: sparse.csr_matrix | None = None,
+    features: np.ndarray | None = None,
+    extents: np.ndarray | None = None,
+) -> RankingTerms:
+    """ψ and its terms for every candidate (see the module docstring)."""
+    n = len(candidates)
+    if n == 0:
+        z = np.zeros(0)
+        return RankingTerms(z, z, z, z, z, z)
+    g = candidate_grids(candidates) if grids is None else grids
+    sim = db.grid_similarities(g)
+    if db.config.size_sigma > 0 and db.extents is not None:
+        ext = extents_of([c.points for c in candidates]) if extents is None else extents  # type: ignore[attr-defined]
+        sim = sim * size_similarity(ext, db.extents, db.config.size_sigma)
+    psi_pc, psi_lang = db.psi_from_similarities(sim, instruction_tokens)
+    cents = np.stack([np.asarray(c.points, np.float64).mean(axis=0) for c in candidates])  # type: ignore[attr-defined]
+    if features is None:
+        features = candidate_features(scene_points, candidates, sensor_origin)
+    psi_feat = db.psi_feat(features)
+    cfg = db.config
+    pointing = np.ones(n)
+    if pointed is not None:
+        d = np.linalg.norm(cents - np.asarray(pointed, np.float64).reshape(1, 3), axis=1)
+        pointing = np.exp(-(d**2) / (2 * cfg.pointed_sigma**2))
+    score = psi_feat**cfg.feat_power * (psi_pc + cfg.lang_weight * psi_lang) * pointing
+    spatial = np.ones(n)
+    if cfg.spatial_weight > 0 and pointed is None:  # a pointed point says where more precisely than words
+        origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
+        target = np.asarray(scene_points, np.float64).mean(axis=0)
+        spatial = spatial_preference(cents, score, instruction_tokens, origin, target, cfg)
+        score = score * spatial
+    return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial)
+
+
+def rank_candidates(
+    scene_points: np.ndarray,
+    candidates: Sequence[object],
+    instruction_tokens: Sequence[str],
+    db: SegmentDatabase,
+    sensor_origin: np.ndarray | None = None,
+    pointed: np.ndarray | None = None,
+) -> list[tuple[int, float]]:
+    """Candidates sorted by ψ, best first: ``[(candidate_index, score), ...]``."""
+    terms = score_candidates(scene_points, candidates, instruction_tokens, db, sensor_origin, pointed)
+    order = np.argsort(-terms.score, kind="stable")
+    return [(int(i), float(terms.score[i])) for i in order]
+
+
+def choose_parts_for_manual(
+    scene_points: np.ndarray,
+    candidates: Sequence[object],
+    steps_tokens: Sequence[Sequence[str]],
+    db: SegmentDatabase,
+    sensor_origin: np.ndarray | None = None,
+    pointed: Sequence[np.ndarray | None] | None = None,
+    distinct: bool = False,
+) -> list[tuple[int, float]]:
+    """One candidate per manual step: ``[(candidate_index, renormalised score), ...]`` in step order.
+
+    Scores are renormalised over the candidates within each step (ψ / Σψ), so steps are comparable; each step
+    then takes its best candidate. ``distinct=True`` instead solves the assignment that maximises the summed
+    log-probabilities with every candidate used at most once (when there are at least as many candidates as
+    steps) — for manuals whose steps are known to touch different parts.
+    """
+    if not steps_tokens:
+        return []
+    if not candidates:
+        return [(-1, 0.0) for _ in steps_tokens]
+    grids = candidate_grids(candidates)
+    origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
+    feats = candidate_features(scene_points, candidates, origin)
+    sized = db.config.size_sigma > 0 and db.extents is not None
+    ext = extents_of([c.points for c in candidates]) if sized else None  # type: ignore[attr-defined]
+    probs = []
+    for k, tokens in enumerate(steps_tokens):
+        pt = None if pointed is None else pointed[k]
+        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext).score
+        s = np.maximum(s, 0.0)
+        total = float(s.sum())
+        probs.append(s / total if total > 0 else np.full(len(s), 1.0 / len(s)))
+    p = np.stack(probs)  # (steps, C)
+    if distinct and p.shape[1] >= p.shape[0]:
+        rows, cols = linear_sum_assignment(-np.log(p + 1e-12))
+        choice = dict(zip(rows.tolist(), cols.tolist(), strict=True))
+        return [(int(choice[k]), float(p[k, choice[k]])) for k in range(p.shape[0])]
+    best = p.argmax(axis=1)
+    return [(int(b), float(p[k, b])) for k, b in enumerate(best)]
