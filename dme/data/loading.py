@@ -5,6 +5,7 @@
     ds = load_dataset("household")                 # embedded household world (drawers, doors, taps, ...)
     ds = load_dataset("robobarista-derived")       # ../shared/data/robobarista-derived (or path=...)
     ds = load_dataset("robobarista", path="/data/robobarista_dataset/dataset")
+    ds = load_dataset("user-library", path="my_library")   # a user's demonstrations (docs/library-format.md)
 
 Each loader imports :class:`~dme.data.dataset.Dataset`; this module imports the loaders (lazily: the synthetic
 generator and the file loaders load only when asked for).
@@ -15,7 +16,7 @@ from __future__ import annotations
 from dme.data.dataset import Dataset
 from dme.data.types import DataError
 
-DATASET_NAMES = ("synthetic", "household", "robobarista-derived", "robobarista")
+DATASET_NAMES = ("synthetic", "household", "robobarista-derived", "robobarista", "user-library")
 
 
 def load_dataset(name: str, path: str | None = None, **options: object) -> Dataset:
@@ -40,4 +41,8 @@ def load_dataset(name: str, path: str | None = None, **options: object) -> Datas
         if path is None:
             raise DataError("dataset 'robobarista' needs --data-path pointing at robobarista_dataset/dataset")
         return load_robobarista_layout(path, **options)  # type: ignore[arg-type]
+    if name == "user-library":  # a user's own demonstrations (docs/library-format.md)
+        from dme.data.user_library import load_user_library
+
+        return load_user_library(path, **options)  # type: ignore[arg-type]
     raise DataError(f"unknown dataset {name!r}; choose one of {', '.join(DATASET_NAMES)}")
