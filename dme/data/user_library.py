@@ -223,7 +223,8 @@ def _check_demo(
                 elif arr.size < min_points:
                     out.add(
                         where,
-                        f"part.indices: {arr.size} points; a part needs at least {min_points} (defaults.min_part_points)",
+                        f"part.indices: {arr.size} points; a part needs at least {min_points} "
+                        "(defaults.min_part_points)",
                     )
                 elif T is not None:
                     points = ((scene[arr].astype(np.float64) - T[:3, 3]) @ T[:3, :3]).astype(np.float32)
