@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dme import grids
-from dme.grids import GridConfig, compact_grids, compact_grids_reference
+from dme import grids, grids_reference
+from dme.grids import compact_grids
+from dme.grids_reference import GridConfig, compact_grids_reference
 
 TOL = 1e-6
 
@@ -55,7 +56,7 @@ def test_the_ray_fill_is_exercised() -> None:
     part = rng.normal(0, 0.005, (300, 3))
     wall = _wall(rng, 40_000, 0, 0.02)
     origin = np.array([-0.8, 0.05, 0.02])
-    hollow = grids._hollow_behind(wall[np.all(np.abs(wall) < 0.375, axis=1)], origin, GridConfig())
+    hollow = grids_reference.hollow_behind(wall[np.all(np.abs(wall) < 0.375, axis=1)], origin, GridConfig())
     assert hollow.sum() > 100_000
     _check(part, wall, origin)
     no_rays = compact_grids(part, wall)
@@ -104,7 +105,7 @@ def test_coarse_grid_is_the_first_half() -> None:
 def test_numba_projection_matches_numpy_bit_for_bit() -> None:
     rng = np.random.default_rng(5)
     pts = rng.uniform(-0.4, 0.4, (20_000, 3)).astype(np.float32)
-    rays = grids._rays(np.array([0.3, -0.8, 0.5]))
+    rays = grids_reference.sensor_rays(np.array([0.3, -0.8, 0.5]))
     assert rays is not None
     uv, depth, front = rays.project(pts)
     o32 = rays.origin.astype(np.float32)

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage, sparse
 
-from dme.grids import CELL_M, HALF_EXTENT_M, N_CELLS, GridConfig, spread_kernel_1d
+from dme.grids_reference import CELL_M, HALF_EXTENT_M, N_CELLS, GridConfig, spread_kernel_1d
 
 GRID_BLOCK = 2
 GRID_SIDE = N_CELLS // GRID_BLOCK  # 50

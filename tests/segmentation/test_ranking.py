@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dme.data.types import Scene
-from dme.grids import block_average, full_grid
+from dme.grids_reference import block_average, full_grid
 from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.grid_features import segment_grid, sparse_grids
