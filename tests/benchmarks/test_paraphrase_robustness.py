@@ -1,0 +1,58 @@
+"""benchmarks/paraphrase_robustness.py: the reworded dataset, parity of the original rows with ``dme evaluate``,
+and the bag of words' invariance to word order (the script's whole runs are in docs/results.md).
+
+pytest tests/benchmarks/test_paraphrase_robustness.py
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dme.evaluation.methods import method_factory
+from dme.evaluation.protocol import ProtocolConfig
+from dme.evaluation.run import evaluate
+from dme.language import tokenize
+from tests.benchmarks.conftest import load_benchmark
+from tests.model.conftest import encoding_dtw, tiny_dataset
+
+robustness = load_benchmark("paraphrase_robustness")
+
+
+def test_reworded_dataset_keeps_everything_but_the_instructions() -> None:
+    ds = tiny_dataset()
+    out, changed = robustness.reworded_dataset(ds, "politeness", 0, ["<unk>"])
+    assert [p.pair_id for p in out.pairs] == [p.pair_id for p in ds.pairs]
+    assert out.demos is ds.demos and out.folds == ds.folds
+    assert changed == len(ds.pairs)
+    for a, b in zip(ds.pairs, out.pairs, strict=True):
+        assert a.object_id == b.object_id and np.array_equal(a.grid, b.grid)
+        assert set(tokenize(a.instruction.text)) < set(b.instruction.tokens)  # words added, none lost
+
+
+def test_original_rows_are_dme_evaluate_and_rewording_is_applied() -> None:
+    ds = tiny_dataset(n_objects=20)
+    dtw = encoding_dtw(ds)
+    report = robustness.synthetic_robustness(["lang-nn", "lang-grid-nn+mbr"], seed=0, ds=ds, dtw=dtw)
+    ref = evaluate(ds, [method_factory("lang-nn"), method_factory("lang-grid-nn+mbr")], ProtocolConfig(), dtw, False)
+    for name in ("lang-nn", "lang-grid-nn+mbr"):
+        rows = report["methods"][name]
+        assert rows["original"]["folds"] == pytest.approx([f.accuracy for f in ref.methods[name].folds])
+        # the bag of words cannot see word order: the same picks, the same accuracy
+        assert rows["word_order"]["hits"] == rows["original"]["hits"]
+    # the motion word (push / pull / turn) carries the tiny data's trajectory; its synonyms are unknown words
+    lang = report["methods"]["lang-nn"]
+    assert lang["synonym"]["accuracy"] < lang["original"]["accuracy"] - 20
+    assert report["n"] == len(lang["original"]["hits"]) == sum(f.n_test_pairs for f in ref.methods["lang-nn"].folds)
+
+
+def test_table_has_one_row_per_kind_with_drops() -> None:
+    m = {
+        name: {v: {"accuracy": 50.0 if v == "original" else 40.0 + i} for i, v in enumerate(robustness.VARIANTS)}
+        for name in ("a", "b")
+    }
+    text = robustness.table({"methods": m, "n": 10, "changed": dict.fromkeys(robustness.VARIANTS, 10)}, "a", "b")
+    lines = text.splitlines()
+    assert len(lines) == 2 + len(robustness.VARIANTS)
+    assert lines[2].startswith("| original | 10 |  | 50.0 |  |")
+    assert "| synonym | 10 | 10 | 41.0 | +9.0 | 41.0 | +9.0 |" in lines
