@@ -269,6 +269,17 @@ def segment_record(
     }
 
 
+def candidate_box(indices: np.ndarray, scene_points: np.ndarray, score: float) -> dict[str, Any]:
+    """A runner-up segment, small: its size, axis-aligned box in the request's frame and ranking score."""
+    pts = scene_points[indices]
+    return {
+        "n_points": len(indices),
+        "bbox_min": pts.min(axis=0).astype(float).tolist(),
+        "bbox_max": pts.max(axis=0).astype(float).tolist(),
+        "score": float(score),
+    }
+
+
 async def infer_scene(
     artifact: Artifact,
     batcher: MicroBatcher,
@@ -284,9 +295,11 @@ async def infer_scene(
     speed: SpeedModel | None = None,
     decode: str = "argmax",
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
+    alternatives: int = 0,
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
-    pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`."""
+    pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
+    ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores)."""
     from service import segmenter
 
     loop = asyncio.get_running_loop()
@@ -307,9 +320,15 @@ async def infer_scene(
     choices = await loop.run_in_executor(
         seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions)
     )
+    runners_up = None
+    if alternatives > 0:
+        runners_up = await loop.run_in_executor(
+            seg_executor, segmenter.alternatives, artifact, candidates, points, origin, list(instructions),
+            [c for c, _ in choices], alternatives,
+        )  # fmt: skip
     timer.lap("ranking")
     steps = []
-    for instruction, (cand, score) in zip(instructions, choices, strict=True):
+    for n, (instruction, (cand, score)) in enumerate(zip(instructions, choices, strict=True)):
         step_timer = Timer()
         part_pts, scene_pts_part, origin_part = segmenter.part_frame_inputs(cand, points, origin)
         scores, ids = await retrieve(
@@ -331,6 +350,8 @@ async def infer_scene(
                 "transform": frame_out.tolist(),
             }
         )
+        if runners_up is not None:
+            steps[-1]["candidates"] = [candidate_box(c.indices, request_points, s) for c, s in runners_up[n]]
     timer.lap("respond")
     return {
         "steps": steps,

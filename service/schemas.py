@@ -56,12 +56,23 @@ class SegmentOut(BaseModel):
     score: float | None
 
 
+class CandidateOut(BaseModel):
+    """A runner-up segment (``alternatives`` > 0): box axis-aligned in the request's frame, score on the chosen
+    segment's scale."""
+
+    n_points: int
+    bbox_min: list[float]
+    bbox_max: list[float]
+    score: float
+
+
 class StepOut(BaseModel):
     instruction: str
     segment: SegmentOut
     trajectories: list[TrajectoryHit]
     confidence: Confidence
     transform: list[list[float]]
+    candidates: list[CandidateOut] | None = None  # with alternatives > 0, best first
 
 
 class FrameOut(BaseModel):
@@ -123,6 +134,8 @@ class ReloadOut(BaseModel):
     previous_version: str | None
     path: str
     trajectories: int
+    # several workers (dme serve --workers N): the version each serves after the reload (pid → version)
+    workers: dict[str, str] | None = None
 
 
 class ErrorOut(BaseModel):

@@ -36,3 +36,23 @@ def choose(
 
 
 part_frame_inputs = scene_path.part_frame_inputs
+
+
+def alternatives(
+    artifact: Any, cands: list[Any], points: np.ndarray, origin: np.ndarray, instructions: list[str],
+    chosen: list[Any], top: int,
+) -> list[list[tuple[Any, float]]]:  # fmt: skip
+    """Per step, the ``top`` best-ranked candidates other than the chosen one, with scores on the chosen one's
+    scale (ψ⁺ / Σψ⁺ over the step's candidates). A second ranking pass: only computed when a request asks."""
+    from dme.language import tokenize
+    from dme.segmentation.ranking import rank_candidates
+
+    if artifact.segments is None:
+        raise RequestError(503, "the artifact has no segment database")
+    out = []
+    for instruction, pick in zip(instructions, chosen, strict=True):
+        ranked = rank_candidates(points, cands, tokenize(instruction), artifact.segments, origin)
+        total = sum(max(s, 0.0) for _, s in ranked)
+        others = [(cands[i], max(s, 0.0) / total if total > 0 else 1.0 / len(ranked)) for i, s in ranked]
+        out.append([(c, s) for c, s in others if c is not pick][:top])
+    return out

@@ -2,8 +2,8 @@
 
 from fastapi import APIRouter
 
-from service.api.routes import admin, examples, health, index, infer, metrics, trajectories
+from service.api.routes import admin, examples, health, index, infer, metrics, trajectories, ui
 
 api_router = APIRouter()
-for module in (health, infer, trajectories, index, admin, metrics, examples):
+for module in (health, infer, trajectories, index, admin, metrics, examples, ui):
     api_router.include_router(module.router)

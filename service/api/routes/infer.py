@@ -16,7 +16,7 @@ from fastapi.responses import Response
 from index_builder.artifact import Artifact
 from service.api.deps import check_inference_key, current_artifact
 from service.frames import CONVENTIONS, sensor_frame
-from service.payloads import CONTENT_TYPES, parse_cloud_request
+from service.payloads import CONTENT_TYPES, RequestError, parse_cloud_request
 from service.pipeline import Timer, dumps, infer_part, infer_scene
 from service.runtime import Runtime
 from service.schemas import ErrorOut, PartInferenceOut, SceneInferenceOut
@@ -27,6 +27,12 @@ _POINTS = {"type": "array", "items": {"type": "array", "items": {"type": "number
 _MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 _VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
 
+
+MAX_ALTERNATIVES = 10
+_ALTERNATIVES = {
+    "type": "integer", "minimum": 0, "maximum": MAX_ALTERNATIVES, "default": 0,
+    "description": "scene route, any body: list that many runner-up segments per step (`candidates`: boxes, scores)",
+}  # fmt: skip
 
 _BINARY_INSTRUCTION = (
     "with a binary body: required (on the scene route, or repeated `step`); ignored with a JSON body, "
@@ -80,6 +86,7 @@ def _body(scene: bool) -> dict[str, Any]:
     q.append(("decode", {"type": "string", "enum": ["argmax", "mbr"]}))
     if scene:
         q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
+        q.append(("alternatives", _ALTERNATIVES))
         q += [
             ("frame_convention", {"type": "string", "enum": list(CONVENTIONS)}),
             ("T_world_sensor", {"type": "string", "description": "16 comma-separated numbers, row-major"}),
@@ -89,6 +96,20 @@ def _body(scene: bool) -> dict[str, Any]:
         q.append(("frame", {"type": "string", "description": "16 comma-separated numbers, row-major"}))
     params = [{"name": n, "in": "query", "required": False, "schema": sch} for n, sch in q]
     return {"parameters": params, "requestBody": {"required": True, "content": content}}
+
+
+def _alternatives(request: Request) -> int:
+    """The ``alternatives`` query parameter (0..MAX_ALTERNATIVES; any body type), 422 otherwise."""
+    raw = request.query_params.get("alternatives")
+    if raw is None:
+        return 0
+    try:
+        n = int(raw)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= MAX_ALTERNATIVES:
+        raise RequestError(422, f"alternatives: {raw!r} is not an integer in 0..{MAX_ALTERNATIVES}")
+    return n
 
 
 def _begin(request: Request, scene: bool) -> tuple[Runtime, Artifact]:
@@ -159,6 +180,7 @@ async def infer_scene_route(request: Request) -> Response:
     runtime.in_flight += 1
     runtime.scene_in_flight += 1
     try:
+        alternatives = _alternatives(request)
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
         timer.lap("parse")
         doc = await infer_scene(
@@ -176,6 +198,7 @@ async def infer_scene_route(request: Request) -> Response:
             runtime.speed,
             req.decode,
             s.mbr_temperature,
+            alternatives,
         )
     finally:
         runtime.in_flight -= 1

@@ -1,0 +1,131 @@
+"""The scene viewer: its files as served (``/ui/``), the ``alternatives`` option it asks the scene route for, and
+the page in a real headless Chromium (a scene sent through the form; the screenshot shows the segment
+highlighted). The browser test is skipped when no Chromium is installed, except under ``CI=true``, where a
+missing browser fails it.
+
+pytest tests/service/test_ui.py
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from dme.segmentation.io import ply_bytes
+from dme.segmentation.toy import toy_scene
+from service.api.routes.ui import FILES, UI_DIR
+from service.browser import Chromium, count_color, find_chromium
+from service.testing import REPO
+
+SEGMENT_RGB = (255, 0, 255)  # viewer.js COLORS.segment
+SCREENSHOT = REPO / "runs" / "ci" / "ui-screenshot.png"
+
+
+@pytest.fixture(scope="module")
+def scene():  # type: ignore[no-untyped-def]
+    return toy_scene("box_lever_handle", n_points=20_000, seed=0)
+
+
+def require_chromium() -> str:
+    exe = find_chromium()
+    if exe is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("CI=true but no Chromium: apt-get install -y chromium (or set DME_CHROMIUM)")
+        pytest.skip("no Chromium installed (apt-get install -y chromium)")
+    return exe
+
+
+def test_ui_files_are_served_without_outside_urls(server: str) -> None:
+    r = httpx.get(server + "/ui", follow_redirects=False)
+    assert r.status_code == 307 and r.headers["location"] == "ui/"
+    page = httpx.get(server + "/ui/")
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    assert '<script type="module" src="./viewer.js">' in page.text
+    for name in FILES:
+        r = httpx.get(f"{server}/ui/{name}")
+        assert r.status_code == 200, name
+        assert r.content == (UI_DIR / name).read_bytes()
+        if name.endswith((".html", ".js")):  # nothing loads from elsewhere: no CDN, no absolute URL in imports
+            assert not re.search(r"""(src|href)\s*=\s*["']?https?://""", r.text), name
+            assert not re.search(r"""(import|from)\s*\(?\s*["']https?://""", r.text), name
+    js = httpx.get(server + "/ui/viewer.js")
+    assert js.headers["content-type"].startswith("text/javascript")
+    assert httpx.get(server + "/ui/../service/main.py").status_code == 404
+    assert httpx.get(server + "/ui/vendor/three/three.webgpu.js").status_code == 404
+    assert "/ui/" not in httpx.get(server + "/openapi.json").text
+
+
+def test_vendored_three_matches_its_readme() -> None:
+    """The README's table names every vendored file with its sha256 (the pin is checkable)."""
+    vendor = UI_DIR / "vendor" / "three"
+    table = dict(re.findall(r"^\| (\S+) \| \S+ \| `([0-9a-f]{64})` \|$", (vendor / "README.md").read_text(), re.M))
+    shipped = {Path(n).name for n in FILES if n.startswith("vendor/") and not n.endswith("README.md")}
+    assert set(table) == shipped
+    for name, digest in table.items():
+        assert hashlib.sha256((vendor / name).read_bytes()).hexdigest() == digest, name
+    assert "three@0.187.0" in (vendor / "README.md").read_text()
+    assert "REVISION = '187'" in (vendor / "three.core.js").read_text()
+
+
+def test_alternatives_lists_runner_up_candidates(server: str, scene) -> None:  # type: ignore[no-untyped-def]
+    params = {"instruction": "Pull the handle", "sensor_origin": ",".join(map(str, scene.sensor_origin))}
+    body = ply_bytes(scene.points)
+    headers = {"Content-Type": "model/ply"}
+    plain = httpx.post(server + "/v1/infer", params=params, content=body, headers=headers, timeout=120).json()
+    assert "candidates" not in plain["steps"][0]
+    r = httpx.post(
+        server + "/v1/infer", params={**params, "alternatives": 3}, content=body, headers=headers, timeout=120
+    )
+    assert r.status_code == 200, r.text
+    step = r.json()["steps"][0]
+    assert step["segment"]["point_indices"] == plain["steps"][0]["segment"]["point_indices"]
+    cands = step["candidates"]
+    assert 1 <= len(cands) <= 3
+    scores = [c["score"] for c in cands]
+    assert scores == sorted(scores, reverse=True) and scores[0] <= step["segment"]["score"] + 1e-9
+    assert sum(scores) + step["segment"]["score"] <= 1.0 + 1e-6  # the same renormalised scale
+    for c in cands:
+        assert c["n_points"] > 0 and np.all(np.asarray(c["bbox_min"]) <= np.asarray(c["bbox_max"]))
+        assert c["bbox_min"] != step["segment"]["bbox_min"] or c["bbox_max"] != step["segment"]["bbox_max"]
+    bad = httpx.post(
+        server + "/v1/infer", params={**params, "alternatives": 11}, content=body, headers=headers, timeout=60
+    )
+    assert bad.status_code == 422 and "alternatives" in bad.json()["detail"]
+
+
+def test_browser_sends_a_scene_and_shows_the_segment(server: str, scene, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    exe = require_chromium()
+    cloud = tmp_path / "scene.ply"
+    cloud.write_bytes(ply_bytes(scene.points))
+    origin = ",".join(f"{v:.6f}" for v in scene.sensor_origin)
+    with Chromium(exe) as browser:
+        page = browser.page(width=1200, height=800)
+        page.goto(server + "/ui/")
+        page.wait_for("document.body.dataset.state === 'idle'", timeout_s=20)
+        before = page.screenshot()
+        page.set_files("input[name=file]", [cloud])
+        page.evaluate(
+            "(() => { const f = document.getElementById('query'); f.instruction.value = 'Pull the handle';"
+            f" f.sensor_origin.value = '{origin}'; document.getElementById('send').click(); }})()"
+        )
+        page.wait_for("['done', 'error'].includes(document.body.dataset.state)", timeout_s=60)
+        status = page.evaluate("document.getElementById('status').textContent")
+        assert page.evaluate("document.body.dataset.state") == "done", (status, page.console)
+        png = page.screenshot()
+        answer = page.evaluate("window.dme.answer")
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    SCREENSHOT.write_bytes(png)
+    n_seg = len(answer["steps"][0]["segment"]["point_indices"])
+    assert f"{n_seg} segment points highlighted" in status
+    assert answer["steps"][0]["candidates"], "the page asks for runner-up candidates"
+    assert count_color(before, SEGMENT_RGB) == 0
+    highlighted = count_color(png, SEGMENT_RGB)
+    grey = count_color(png, (0x8A, 0x90, 0x99), tolerance=12)
+    assert highlighted > 300, f"{highlighted} segment-coloured pixels; console: {page.console}"
+    assert grey > 300, f"{grey} cloud-coloured pixels"
