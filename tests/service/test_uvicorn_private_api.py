@@ -1,4 +1,4 @@
-"""The private uvicorn API that ``service/cli.py`` builds on (``header_timeout_protocol`` subclasses
+"""The private uvicorn API that ``service/server.py`` builds on (``header_timeout_protocol`` subclasses
 ``uvicorn.protocols.http.h11_impl.H11Protocol``): the exact names it uses still exist and mean the same. A uvicorn
 release that moves them fails here, not in production; widen the uvicorn range in pyproject.toml only with this
 green.
@@ -21,7 +21,7 @@ from uvicorn.config import Config
 from uvicorn.protocols.http.h11_impl import H11Protocol
 from uvicorn.server import ServerState
 
-from service.cli import header_timeout_protocol
+from service.server import header_timeout_protocol
 
 ROOT = Path(__file__).resolve().parents[2]
 # the H11Protocol methods the subclass overrides and calls through super()

@@ -2,7 +2,7 @@
 head is closed after ``DME_HEADER_TIMEOUT_S`` (408 when part of one arrived); slow-but-complete heads, slow
 bodies (the body has its own timeout) and keep-alive reuse still work.
 
-    pytest tests/service/test_cli.py
+    pytest tests/service/test_server.py
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from index_builder.testing import LINEAR_LOADER
-from service.cli import GRACEFUL_SHUTDOWN_S, uvicorn_options
 from service.config import Settings
+from service.server import GRACEFUL_SHUTDOWN_S, uvicorn_options
 from service.testing import serve_in_subprocess
 
 HEADER_S = 1.0
@@ -153,7 +153,7 @@ def test_whole_oversized_head_in_one_read_is_refused_too(url: str) -> None:
 
 
 def test_head_size_limit_boundary() -> None:
-    from service.cli import MAX_HEAD_BYTES, head_too_large
+    from service.server import MAX_HEAD_BYTES, head_too_large
 
     line = b"GET / HTTP/1.1\r\nX: "
     exact = line + b"a" * (MAX_HEAD_BYTES - len(line) - 4) + b"\r\n\r\n"
