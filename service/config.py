@@ -8,7 +8,7 @@
 | ``DME_HOST`` / ``DME_PORT`` | ``0.0.0.0`` / ``8000`` | listen address |
 | ``DME_MAX_BODY_BYTES`` | 64 MiB | request bodies above this are refused with 413 before being read whole |
 | ``DME_BODY_TIMEOUT_S`` | 30 | a request body not received whole within this many seconds → 408 (slow clients) |
-| ``DME_HEADER_TIMEOUT_S`` | 10 | no whole request head within this long: the connection is closed (408; service.server) |
+| ``DME_HEADER_TIMEOUT_S`` | 10 | a connection without a whole request head this long is closed (408; service.server) |
 | ``DME_WORKERS`` | 1 | uvicorn worker processes (each its own model and index; ``/metrics`` sums them) |
 | ``DME_MAX_POINTS`` | 2,000,000 | points per cloud (scene or part); more → 413 |
 | ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
