@@ -2,9 +2,11 @@
 
 * ``flat`` (default) — ``IndexIDMap(IndexFlatIP)``: exact, no training, stable ids.
 * ``ivf`` — ``IndexIVFFlat`` with ``nlist`` lists, searched with ``nprobe``; needs training.
-* ``hnsw`` — ``IndexHNSWFlat`` with ``efSearch``; cannot delete.
+* ``hnsw`` — ``IndexHNSWFlat`` (graph degree ``hnsw_m``, ``efConstruction``) searched with ``efSearch``; cannot
+  delete. ``hnsw_metric="l2"`` (default) builds the graph on the MIPS→L2 reduction below, ``"ip"`` builds it under
+  ``METRIC_INNER_PRODUCT`` on the raw embeddings.
 
-Both approximate kinds search the standard MIPS→L2 reduction: the embeddings are not normalised, and
+Both approximate kinds search (by default) the standard MIPS→L2 reduction: the embeddings are not normalised, and
 coarse-quantiser or graph search under the inner product itself has poor recall (docs/benchmarks.md, "Library
 growth"). Library vectors get an extra coordinate √(max‖x‖² − ‖x‖²), queries a 0 (``RemapDimensionsTransform`` in an
 ``IndexPreTransform``), and the L2 nearest neighbour is then the maximum inner product. Their distances are L2, so
@@ -24,6 +26,7 @@ import faiss
 import numpy as np
 
 IndexKind = Literal["flat", "ivf", "hnsw"]
+HnswMetric = Literal["l2", "ip"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,7 @@ class IndexConfig:
     hnsw_m: int = 32  # HNSW graph degree
     ef_construction: int = 80
     ef_search: int = 64
+    hnsw_metric: HnswMetric = "l2"  # l2: graph on the MIPS→L2 reduction; ip: METRIC_INNER_PRODUCT, raw vectors
 
     def to_json(self) -> dict[str, object]:
         return asdict(self)
@@ -54,7 +58,15 @@ def build_index(embeddings: np.ndarray, ids: np.ndarray, config: IndexConfig = I
     if config.kind == "flat":
         index: faiss.Index = faiss.IndexIDMap(faiss.IndexFlatIP(d))
         index.add_with_ids(x, ids)
+    elif config.kind == "hnsw" and config.hnsw_metric == "ip":
+        hnsw_ip = faiss.IndexHNSWFlat(d, config.hnsw_m, faiss.METRIC_INNER_PRODUCT)
+        hnsw_ip.hnsw.efConstruction = config.ef_construction
+        hnsw_ip.hnsw.efSearch = config.ef_search
+        index = faiss.IndexIDMap(hnsw_ip)
+        index.add_with_ids(x, ids)
     elif config.kind in ("ivf", "hnsw"):
+        if config.kind == "hnsw" and config.hnsw_metric != "l2":
+            raise ValueError(f"unknown HNSW metric {config.hnsw_metric!r}; choose l2 or ip")
         augmented = mips_to_l2(x)
         if config.kind == "ivf":
             nlist = config.nlist or max(1, min(n, int(4 * np.sqrt(n))))
