@@ -2,6 +2,7 @@
 
     dme-client infer scene.ply "Pull the handle"            # whole scene
     dme-client infer scene.ply "Open the lid" "Pour water"   # a manual: one instruction per step
+    dme-client infer scene.ply "Pull the handle" --html view.html   # also a self-contained 3-D view of the answer
     dme-client infer-part part.npy "Turn the knob" --k 3
     dme-client index | dme-client trajectory 12 | dme-client health
 
@@ -23,6 +24,7 @@ import numpy as np
 
 from dme_client.client import DMEClient
 from dme_client.errors import DMEError
+from dme_client.models import SceneResult
 
 
 def _jsonable(obj: Any) -> Any:
@@ -37,6 +39,16 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _infer_with_html(c: DMEClient, args: argparse.Namespace, instr: str | list[str]) -> SceneResult:
+    """The scene answer (with runner-up candidates), its view written to ``args.html`` (viewer from the server)."""
+    from dme_client.html import infer_json, viewer_assets, write_scene_html
+
+    doc = infer_json(c, args.cloud, instr, args.k, args.sensor_origin, args.format, alternatives=4)
+    path = write_scene_html(args.html, viewer_assets(c), args.cloud, doc, args.sensor_origin, args.format)
+    print(f"dme-client: wrote {path} ({path.stat().st_size / 1e6:.1f} MB)", file=sys.stderr)
+    return SceneResult.from_json(doc)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="dme-client", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--url", default=os.environ.get("DME_URL", "http://localhost:8000"))
@@ -49,6 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     s.add_argument("--k", type=int, default=1)
     s.add_argument("--sensor-origin", type=float, nargs=3, default=None)
     s.add_argument("--format", default=None, help="raw, npy, ply, pcd or xyz (default: from the extension)")
+    s.add_argument("--html", default=None, metavar="OUT.html", help="also write the answer's 3-D view to one file")
     s = sub.add_parser("infer-part", help="pre-segmented part (part frame) + instruction")
     s.add_argument("cloud")
     s.add_argument("instruction")
@@ -63,7 +76,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         with DMEClient(args.url, api_key=args.api_key, timeout=args.timeout) as c:
             if args.cmd == "infer":
                 instr = args.instruction[0] if len(args.instruction) == 1 else args.instruction
-                out: Any = c.infer(args.cloud, instr, k=args.k, sensor_origin=args.sensor_origin, format=args.format)
+                if args.html:
+                    out: Any = _infer_with_html(c, args, instr)
+                else:
+                    out = c.infer(args.cloud, instr, k=args.k, sensor_origin=args.sensor_origin, format=args.format)
             elif args.cmd == "infer-part":
                 out = c.infer_part(args.cloud, args.instruction, k=args.k, format=args.format)
             elif args.cmd == "trajectory":

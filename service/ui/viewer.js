@@ -119,7 +119,10 @@ export class SceneView {
     if (box.isEmpty()) throw new Error('the cloud has no finite points');
     const diag = box.getSize(new THREE.Vector3()).length() || 1;
     this.group.add(points(cloud, COLORS.cloud, 2));
-    this.group.add(points(segment, COLORS.segment, 5));
+    const highlight = points(segment, COLORS.segment, 6);
+    highlight.material.depthTest = false; // the chosen segment stays visible through markers and boxes
+    highlight.renderOrder = 1;
+    this.group.add(highlight);
     let target = box.getCenter(new THREE.Vector3());
     steps.forEach((step, s) => {
       const seg = step.segment;

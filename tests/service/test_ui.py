@@ -9,6 +9,7 @@ pytest tests/service/test_ui.py
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 from pathlib import Path
@@ -129,3 +130,33 @@ def test_browser_sends_a_scene_and_shows_the_segment(server: str, scene, tmp_pat
     grey = count_color(png, (0x8A, 0x90, 0x99), tolerance=12)
     assert highlighted > 300, f"{highlighted} segment-coloured pixels; console: {page.console}"
     assert grey > 300, f"{grey} cloud-coloured pixels"
+
+
+def test_cli_html_file_opens_offline_with_the_segment_highlighted(server: str, scene, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from dme_client.cli import main
+
+    cloud = tmp_path / "scene.ply"
+    cloud.write_bytes(ply_bytes(scene.points))
+    out = tmp_path / "view.html"
+    origin = [f"{v:.6f}" for v in scene.sensor_origin]
+    rc = main(["--url", server, "--timeout", "120", "infer", str(cloud), "Pull the handle", "--sensor-origin", *origin,
+               "--html", str(out)])  # fmt: skip
+    printed = capsys.readouterr()
+    assert rc == 0, printed.err
+    assert f"wrote {out}" in printed.err
+    n_seg = len(json.loads(printed.out)["steps"][0]["segment"]["point_indices"])
+    page = out.read_text()
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", page)
+    exe = require_chromium()
+    with Chromium(exe) as browser:  # a file:// page, the service not asked again (it could be down)
+        page_ = browser.page(width=1200, height=800)
+        page_.goto(out.resolve().as_uri())
+        page_.wait_for("['done', 'error'].includes(document.body.dataset.state)", timeout_s=60)
+        status = page_.evaluate("document.getElementById('status').textContent")
+        assert page_.evaluate("document.body.dataset.state") == "done", (status, page_.console)
+        png = page_.screenshot()
+        assert page_.evaluate("window.dme.answer.steps[0].candidates.length") >= 1
+    (SCREENSHOT.parent).mkdir(parents=True, exist_ok=True)
+    (SCREENSHOT.parent / "ui-html-screenshot.png").write_bytes(png)
+    assert f"{n_seg} segment points highlighted" in status
+    assert count_color(png, SEGMENT_RGB) > 300
