@@ -14,18 +14,17 @@ default, ``train.margin``) against the highest-scoring irrelevant trajectory. Ti
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 import torch
 from torch import nn
 
 from dme.evaluation.protocol import FoldSplit
-from dme.model.config import ModelConfig, RunConfig
-from dme.model.data import build_fold_data
+from dme.model.config import ModelConfig, RunConfig, TrainConfig
+from dme.model.data import FoldData
 from dme.model.network import make_activation
 from dme.model.pretrain import train_autoencoder
-from dme.model.train import run_fine_tuning, seed_everything
+from dme.model.train import fit_network, run_fine_tuning
 from dme.model.trained import TrainedModel
 
 JOINT_1 = 125
@@ -89,19 +88,17 @@ def time_score_all(net: Sung2015Network, pool_size: int = 962, repeats: int = 10
     return (time.perf_counter() - t0) / repeats
 
 
-def fit_sung2015(split: FoldSplit, config: RunConfig) -> TrainedModel:
-    t0 = time.perf_counter()
-    cfg = config.train
-    gen = seed_everything(cfg.seed, cfg.threads)
-    data = build_fold_data(split, cfg, config.model.language)
-    mcfg = replace(config.model, pc_dim=int(data.pc.shape[1]), lang_dim=int(data.bow.shape[1]))
-    config = replace(config, model=mcfg)
-    net = Sung2015Network(mcfg)
+def _train_sung2015(
+    net: Sung2015Network, data: FoldData, cfg: TrainConfig, gen: torch.Generator
+) -> tuple[list[dict[str, float]], dict[str, float]]:
     if cfg.pretrain != "none":  # SDA of the three first layers, as the DME branches
         act = net.act
         stages = ((net.pc1, data.pc, "SDA pc"), (net.lang1, data.bow, "SDA lang"), (net.traj1, data.traj, "SDA traj"))
         for layer, x, desc in stages:
             params = list(layer.parameters())
             train_autoencoder(lambda v, layer=layer: act(layer(v)), params, x, layer.out_features, cfg, gen, desc)
-    history, best = run_fine_tuning(net, data, cfg, gen, "sung2015")
-    return TrainedModel(net, data.vocab, data.norm, config, history, best, time.perf_counter() - t0)
+    return run_fine_tuning(net, data, cfg, gen, "sung2015")
+
+
+def fit_sung2015(split: FoldSplit, config: RunConfig) -> TrainedModel:
+    return fit_network(split, config, Sung2015Network, _train_sung2015)

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import torch
@@ -22,7 +24,7 @@ from tqdm import tqdm
 
 from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE, decode
 from dme.evaluation.protocol import FoldSplit
-from dme.model.config import RunConfig, TrainConfig
+from dme.model.config import ModelConfig, RunConfig, TrainConfig
 from dme.model.data import FoldData, build_fold_data
 from dme.model.losses import margin_hinge
 from dme.model.network import DMENetwork
@@ -138,15 +140,32 @@ def fine_tune(
     return run_fine_tuning(net, data, cfg, gen, "fine-tune")
 
 
-def fit_dme(split: FoldSplit, config: RunConfig) -> TrainedModel:
-    """Train the DME variant of ``config`` on the training side of ``split``."""
+Training = Callable[[Any, FoldData, TrainConfig, torch.Generator], tuple[list[dict[str, float]], dict[str, float]]]
+
+
+def fit_network(
+    split: FoldSplit, config: RunConfig, make_net: Callable[[ModelConfig], Any], train: Training
+) -> TrainedModel:
+    """Seed, build the fold's tensors, make the network of ``config.model`` (input sizes from the data) and
+    ``train(net, data, cfg, gen)`` it (returns the validation history and its best row): every method's fit."""
     t0 = time.perf_counter()
     cfg = config.train
     gen = seed_everything(cfg.seed, cfg.threads)
     data = build_fold_data(split, cfg, config.model.language)
     mcfg = replace(config.model, pc_dim=int(data.pc.shape[1]), lang_dim=int(data.bow.shape[1]))
     config = replace(config, model=mcfg)
-    net = DMENetwork(mcfg)
-    pretrain(net, data, cfg, gen)
-    history, best = fine_tune(net, data, cfg, gen)
+    net = make_net(mcfg)
+    history, best = train(net, data, cfg, gen)
     return TrainedModel(net, data.vocab, data.norm, config, history, best, time.perf_counter() - t0)
+
+
+def _pretrain_and_fine_tune(
+    net: DMENetwork, data: FoldData, cfg: TrainConfig, gen: torch.Generator
+) -> tuple[list[dict[str, float]], dict[str, float]]:
+    pretrain(net, data, cfg, gen)
+    return fine_tune(net, data, cfg, gen)
+
+
+def fit_dme(split: FoldSplit, config: RunConfig) -> TrainedModel:
+    """Train the DME variant of ``config`` on the training side of ``split``."""
+    return fit_network(split, config, DMENetwork, _pretrain_and_fine_tune)

@@ -1,6 +1,6 @@
 """Multiple segmentations in training (``train.multiple_segmentations``) on a tiny synthetic dataset: the extra
 pairs are exactly the training objects' second segmentations, their inputs are built like a training pair's, the
-SDA point-cloud stage sees every candidate, off is the old code path bit for bit, and the flag round-trips."""
+SDA point-cloud stage sees every candidate, off holds the training pairs only, and the flag round-trips."""
 
 from __future__ import annotations
 
@@ -15,9 +15,7 @@ from dme.data import load_dataset
 from dme.data.dataset import Dataset
 from dme.evaluation.protocol import FoldSplit, ProtocolConfig, make_splits
 from dme.features import training_vocabulary
-from dme.model import data as data_module
 from dme.model import pretrain as pretrain_module
-from dme.model import train as train_module
 from dme.model.config import RunConfig, TrainConfig, config_for_method
 from dme.model.data import FoldData, build_fold_data, multiple_segmentations_on, pair_inputs_for
 from dme.model.inputs import (
@@ -72,52 +70,6 @@ def on(split: FoldSplit) -> FoldData:
 @pytest.fixture(scope="module")
 def off(split: FoldSplit) -> FoldData:
     return build_fold_data(split, _train(multiple_segmentations=False))
-
-
-def _reference_fold_data(split: FoldSplit, cfg: TrainConfig, language: str = "bow") -> FoldData:
-    """build_fold_data as it was before multiple segmentations (verbatim but for the two new fields; bags of words,
-    the only language input of that time)."""
-    assert language == "bow"
-    ds = split.dataset
-    pool = np.asarray(split.pool, np.int64)
-    pool_index = {int(r): i for i, r in enumerate(pool)}
-    train_pairs = [p for p in split.train_pairs if any(int(r) in pool_index for r in split.demos_of(p))]
-    vocab = training_vocabulary(ds, train_pairs)
-    mode = resolve_pc_features(ds, cfg.pc_features)
-    pc_raw = raw_pc_features(ds, train_pairs, mode, cfg.use_scene)
-    traj_raw = demo_encodings(ds)[pool]
-    norm = Normalization.fit(mode, pc_raw, traj_raw, cfg.traj_standardize)
-    bow = bag_of_words(vocab, [ds.pair_by_id[p].instruction.tokens for p in train_pairs])
-    medoid = np.array(
-        [pool_index[split.medoid([r for r in split.demos_of(p) if int(r) in pool_index])] for p in train_pairs],
-        np.int64,
-    )
-    delta = np.asarray(split.dtw[np.ix_(pool, pool)], np.float32)
-    d_med = delta[medoid]
-    val_pc, val_bow = pair_inputs_for(split, list(split.val_pairs), vocab, norm, cfg.use_scene)
-    val_delta = np.asarray(split.dtw[np.ix_(np.asarray(split.val_targets, np.int64), pool)], np.float32)
-    traj = torch.from_numpy(norm.traj(traj_raw))
-    pc = torch.from_numpy(norm.pc(pc_raw))
-    return FoldData(
-        vocab=vocab,
-        norm=norm,
-        train_pairs=train_pairs,
-        pc=pc,
-        bow=torch.from_numpy(bow),
-        pool=pool,
-        traj=traj,
-        medoid=torch.from_numpy(medoid),
-        delta=torch.from_numpy(delta),
-        relevant=torch.from_numpy(d_med < cfg.t_s),
-        irrelevant=torch.from_numpy(d_med > cfg.t_d),
-        examples=torch.from_numpy(np.argwhere(d_med < cfg.t_s).astype(np.int64)),
-        val_pairs=list(split.val_pairs),
-        val_pc=val_pc,
-        val_bow=val_bow,
-        val_delta=torch.from_numpy(val_delta),
-        val_traj=traj,
-        pc_pretrain=pc,
-    )
 
 
 def test_auto_is_on_for_labelled_scenes_only(ds: Dataset, tiny_split: FoldSplit) -> None:
@@ -213,29 +165,46 @@ def test_pretraining_sees_the_training_scenes_candidates(
             assert seen["SDA h2,pl"] == want_h2  # pairs (with an instruction), the extra ones included
 
 
-def test_off_is_the_old_code_path_bit_for_bit(
-    split: FoldSplit, tiny_split: FoldSplit, off: FoldData, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def _check_training_pairs_only(split: FoldSplit, cfg: TrainConfig, fd: FoldData) -> None:
+    """``fd`` holds the split's training pairs and pool and nothing more, each field as the paper's training set
+    defines it (checked against the input helpers, field by field)."""
+    ds = split.dataset
+    pool = np.asarray(split.pool, np.int64)
+    in_pool = set(pool.tolist())
+    pairs = [p for p in split.train_pairs if any(int(r) in in_pool for r in split.demos_of(p))]
+    assert fd.train_pairs == pairs and fd.extra_pairs == [] and fd.extra_origin == {} and fd.n_candidates == 0
+    assert fd.vocab.words == training_vocabulary(ds, pairs).words
+    np.testing.assert_array_equal(fd.pool, pool)
+    mode = resolve_pc_features(ds, cfg.pc_features)
+    pc_raw = raw_pc_features(ds, pairs, mode, cfg.use_scene)
+    traj_raw = demo_encodings(ds)[pool]
+    norm = Normalization.fit(mode, pc_raw, traj_raw, cfg.traj_standardize, cfg.pc_norm)
+    np.testing.assert_array_equal(fd.pc.numpy(), norm.pc(pc_raw))
+    np.testing.assert_array_equal(fd.traj.numpy(), norm.traj(traj_raw))
+    assert fd.pc_pretrain is fd.pc
+    bow = bag_of_words(fd.vocab, [ds.pair_by_id[p].instruction.tokens for p in pairs])
+    np.testing.assert_array_equal(fd.bow.numpy(), bow)
+    delta = np.asarray(split.dtw[np.ix_(pool, pool)], np.float32)
+    np.testing.assert_array_equal(fd.delta.numpy(), delta)
+    index = {int(r): i for i, r in enumerate(pool)}
+    medoid = [index[split.medoid([r for r in split.demos_of(p) if int(r) in index])] for p in pairs]
+    np.testing.assert_array_equal(fd.medoid.numpy(), medoid)
+    d_med = delta[medoid]
+    np.testing.assert_array_equal(fd.relevant.numpy(), d_med < cfg.t_s)
+    np.testing.assert_array_equal(fd.irrelevant.numpy(), d_med > cfg.t_d)
+    np.testing.assert_array_equal(fd.examples.numpy(), np.argwhere(d_med < cfg.t_s))
+    val_pc, val_bow = pair_inputs_for(split, list(split.val_pairs), fd.vocab, norm, cfg.use_scene)
+    torch.testing.assert_close(fd.val_pc, val_pc, rtol=0, atol=0)
+    torch.testing.assert_close(fd.val_bow, val_bow, rtol=0, atol=0)
+    val_delta = split.dtw[np.ix_(np.asarray(split.val_targets, np.int64), pool)]
+    np.testing.assert_array_equal(fd.val_delta.numpy(), np.asarray(val_delta, np.float32))
+    torch.testing.assert_close(fd.val_traj, fd.traj, rtol=0, atol=0)
+
+
+def test_off_holds_the_training_pairs_only(split: FoldSplit, tiny_split: FoldSplit, off: FoldData) -> None:
     cfg = _train(multiple_segmentations=False)
-    ref = _reference_fold_data(split, cfg)
-    for f in ("pc", "bow", "traj", "medoid", "delta", "relevant", "irrelevant", "examples", "val_pc", "val_delta"):
-        torch.testing.assert_close(getattr(off, f), getattr(ref, f), rtol=0, atol=0)
-    assert off.train_pairs == ref.train_pairs and off.vocab.words == ref.vocab.words
-
-    def weights(s: FoldSplit, reference: bool, **over: object) -> dict[str, torch.Tensor]:
-        if reference:
-            monkeypatch.setattr(train_module, "build_fold_data", _reference_fold_data)
-        m = make_method("dme", **FAST, progress=False, **over)
-        m.fit(s)
-        monkeypatch.setattr(train_module, "build_fold_data", data_module.build_fold_data)
-        assert m.trained is not None
-        return m.trained.network.state_dict()
-
-    for s, over in ((split, {"multiple_segmentations": False}), (tiny_split, {})):  # tiny: "auto" is off
-        a, b = weights(s, False, **over), weights(s, True, **over)
-        assert a.keys() == b.keys()
-        for k in a:
-            torch.testing.assert_close(a[k], b[k], rtol=0, atol=0)
+    _check_training_pairs_only(split, cfg, off)
+    _check_training_pairs_only(tiny_split, _train(), build_fold_data(tiny_split, _train()))  # tiny: "auto" is off
 
 
 def test_segmentation_cache_is_npz_and_reloads(ds: Dataset, cache_dir: Path) -> None:
