@@ -6,10 +6,12 @@ import asyncio
 import contextlib
 import logging
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from index_builder.artifact import Artifact, ModelLoader
+from service.admission import AdmissionPolicy
 from service.batching import MicroBatcher
 from service.config import Settings
 from service.frames import SpeedModel
@@ -71,6 +73,12 @@ class Runtime:
         self.in_flight = 0  # inference requests being served (counted by the routes)
         self.scene_in_flight = 0  # of those, scene requests
         self.max_in_flight, self.max_scene_in_flight = self.settings.queue_limits()
+        self.admission = AdmissionPolicy(
+            self.max_in_flight,
+            self.max_scene_in_flight,
+            self.settings.max_wait_ms / 1000.0,
+            scene_parallel=self.settings.segmentation_workers,
+        )
         s = self.settings
         self.speed = SpeedModel(s.waypoint_speed_m_s, s.waypoint_angular_speed_rad_s, s.gripper_change_s)
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
@@ -111,18 +119,17 @@ class Runtime:
             log.warning("grid kernel warm-up failed: %s", exc)
 
     def queue_full(self, scene: bool) -> str | None:
-        """Why one more inference request (a scene one with ``scene``) must wait its turn elsewhere, or None."""
-        if self.in_flight >= self.max_in_flight:
-            return (
-                f"this worker already has {self.in_flight} inference requests in flight (DME_MAX_QUEUE="
-                f"{self.max_in_flight}); retry after the Retry-After seconds"
-            )
-        if scene and self.scene_in_flight >= self.max_scene_in_flight:
-            return (
-                f"this worker already has {self.scene_in_flight} scene requests in flight (DME_MAX_SCENE_QUEUE="
-                f"{self.max_scene_in_flight}); retry after the Retry-After seconds"
-            )
-        return None
+        """Why one more inference request (a scene one with ``scene``) must wait its turn elsewhere, or None: a cap
+        reached or the estimated wait over ``DME_MAX_WAIT_MS`` (:class:`service.admission.AdmissionPolicy`)."""
+        return self.admission.refusal(scene, self.in_flight, self.scene_in_flight)
+
+    def admitted_behind(self, scene: bool) -> float:
+        """The queue in front of a request being admitted now (pass it to :meth:`observe_service`)."""
+        return self.admission.ahead(scene, self.in_flight, self.scene_in_flight)
+
+    def observe_service(self, scene: bool, ahead: float, started_s: float, body_ms: float) -> None:
+        """An answered request: admitted at ``started_s`` (perf_counter) behind ``ahead``, its body took ``body_ms``."""
+        self.admission.observe(scene, max(0.0, time.perf_counter() - started_s - body_ms / 1000.0), ahead)
 
     def inline_part_points(self) -> int:
         """The largest part whose inputs are computed on the event loop (0 when the kernels' warm-up failed)."""

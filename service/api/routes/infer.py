@@ -141,6 +141,7 @@ async def infer_part_route(request: Request) -> Response:
     runtime, art = _begin(request, scene=False)
     s = runtime.settings
     timer = Timer()
+    ahead = runtime.admitted_behind(scene=False)
     runtime.in_flight += 1
     try:
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
@@ -162,6 +163,7 @@ async def infer_part_route(request: Request) -> Response:
         )
     finally:
         runtime.in_flight -= 1
+    runtime.observe_service(False, ahead, timer.t0, timer.ms.get("parse", 0.0))
     runtime.metrics.observe_stages(doc["timings_ms"])
     return Response(dumps(doc), media_type="application/json")
 
@@ -177,6 +179,7 @@ async def infer_scene_route(request: Request) -> Response:
     runtime, art = _begin(request, scene=True)
     s = runtime.settings
     timer = Timer()
+    ahead = runtime.admitted_behind(scene=True)
     runtime.in_flight += 1
     runtime.scene_in_flight += 1
     try:
@@ -203,5 +206,6 @@ async def infer_scene_route(request: Request) -> Response:
     finally:
         runtime.in_flight -= 1
         runtime.scene_in_flight -= 1
+    runtime.observe_service(True, ahead, timer.t0, timer.ms.get("parse", 0.0))
     runtime.metrics.observe_stages(doc["timings_ms"])
     return Response(dumps(doc), media_type="application/json")
