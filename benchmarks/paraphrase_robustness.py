@@ -12,6 +12,8 @@ Two sets, each scored on its original instructions and on the same instructions 
   so both rank the same candidates. ``unseen_word`` draws words outside both artifacts' training vocabularies.
 
     python benchmarks/paraphrase_robustness.py --set synthetic --out runs/paraphrase/synthetic.json
+    python benchmarks/paraphrase_robustness.py --set synthetic --folds 1 --methods "dme train.max_epochs=1" \
+        "dme model.language=minilm train.max_epochs=1"             # trained methods: one fit per fold and spec
     python benchmarks/paraphrase_robustness.py --set scenes --bow-artifact artifacts/default \\
         --minilm-artifact artifacts/minilm --every 2 --out runs/paraphrase/scenes.json
 
@@ -67,10 +69,16 @@ def reworded_dataset(ds: Dataset, kind: str, seed: int, vocabulary: Sequence[str
 
 
 def synthetic_robustness(
-    methods: Sequence[str], seed: int, dataset: str = "synthetic", ds: Dataset | None = None, dtw: Any = None
+    methods: Sequence[str],
+    seed: int,
+    dataset: str = "synthetic",
+    ds: Dataset | None = None,
+    dtw: Any = None,
+    folds: tuple[int, ...] | None = None,
 ) -> dict[str, Any]:
     """Per method and variant: fold accuracies (%) and the number of test pairs (see the module docstring);
-    ``ds`` / ``dtw``: a loaded dataset and its DTW-MT matrix instead of ``dataset`` by name (tests)."""
+    ``ds`` / ``dtw``: a loaded dataset and its DTW-MT matrix instead of ``dataset`` by name (tests); ``folds``:
+    only these folds (default all)."""
     from dme.data import load_dataset
     from dme.evaluation.methods import method_factory
     from dme.evaluation.protocol import ProtocolConfig, dataset_dtw_matrix, make_splits
@@ -83,7 +91,7 @@ def synthetic_robustness(
     for kind in KINDS:
         variants[kind], changed[kind] = reworded_dataset(ds, kind, seed, vocabulary)
     dtw = dataset_dtw_matrix(ds, progress=False) if dtw is None else dtw
-    splits = make_splits(ds, ProtocolConfig(seed=0), dtw)
+    splits = make_splits(ds, ProtocolConfig(seed=0, folds=folds), dtw)
     factories = {m: method_factory(m, seed=0) for m in methods}
     acc: dict[str, dict[str, list[float]]] = {m: {v: [] for v in VARIANTS} for m in methods}
     hits: dict[str, dict[str, list[bool]]] = {m: {v: [] for v in VARIANTS} for m in methods}
@@ -103,6 +111,7 @@ def synthetic_robustness(
     return {
         "set": ds.name,
         "seed": seed,
+        "folds": [s.fold for s in splits],
         "n": n,
         "changed": changed,
         "methods": {
@@ -110,6 +119,20 @@ def synthetic_robustness(
             for m in methods
         },
     }
+
+
+def memoise_grid_similarities(db: Any) -> None:
+    """Keep ``db``'s last grid-similarity matrix: the ranking asks for it once per instruction with the same
+    candidate grids (one object per ranking call), and it does not depend on the instruction. Same values."""
+    compute = type(db).grid_similarities
+    last: dict[str, Any] = {}
+
+    def cached(grids: Any) -> Any:
+        if last.get("grids") is not grids:
+            last["grids"], last["sim"] = grids, compute(db, grids)
+        return last["sim"]
+
+    db.grid_similarities = cached
 
 
 def scene_robustness(
@@ -122,7 +145,16 @@ def scene_robustness(
     from index_builder.evaluate_scenes import IOU_OK, iou
 
     arts = {lang: scene_path.load_scene_artifact(path) for lang, path in artifacts.items()}
-    segs = {lang: a.segments.segmentation for lang, a in arts.items()}  # type: ignore[union-attr]
+    for a in arts.values():
+        memoise_grid_similarities(a.segments)
+    from dme.segmentation.candidates import SegmentationConfig
+
+    # what scene_path.segment runs: the database's segmentation (the default where none is recorded), its own
+    # thread count and point cap
+    segs = {
+        lang: replace(a.segments.segmentation or SegmentationConfig(), threads=1, max_points=1)  # type: ignore[union-attr]
+        for lang, a in arts.items()
+    }
     first = next(iter(segs.values()))
     if any(s != first for s in segs.values()):
         raise SystemExit(f"the artifacts segment scenes differently ({segs}); build them with the same segmentation")
@@ -137,13 +169,24 @@ def scene_robustness(
     changed = dict.fromkeys(VARIANTS, 0)
     items: list[dict[str, Any]] = []
     t_all = time.perf_counter()
-    for k, sc in enumerate(scenes):
-        origin = np.asarray(sc.sensor_origin, np.float64)
-        cands = scene_path.segment(sc.points, origin, artifact=next(iter(arts.values())))
-        texts = {
+    scene_texts = [
+        {
             v: [ins.text if v == "original" else reword(ins.text, v, seed, vocabulary) for ins in sc.instructions]
             for v in VARIANTS
         }
+        for sc in scenes
+    ]
+    if any(a.segments.config.language != "bow" for a in arts.values()):  # type: ignore[union-attr]
+        # encode every text once, in batches: the ranking then finds each in the encoder's memo instead of
+        # encoding one instruction at a time (the string is the one the ranking builds: tokens joined)
+        from dme.language_encoder import embed_texts, encoder_text
+
+        unique = sorted({encoder_text(tokenize(t)) for st in scene_texts for ts in st.values() for t in ts})
+        embed_texts(unique)
+        print(f"{len(unique)} texts encoded in {time.perf_counter() - t_all:.0f} s", file=sys.stderr, flush=True)
+    for k, (sc, texts) in enumerate(zip(scenes, scene_texts, strict=True)):
+        origin = np.asarray(sc.sensor_origin, np.float64)
+        cands = scene_path.segment(sc.points, origin, artifact=next(iter(arts.values())))
         for v in KINDS:
             changed[v] += sum(a != " ".join(tokenize(b.text)) for a, b in zip(texts[v], sc.instructions, strict=True))
         flat = [t for v in VARIANTS for t in texts[v]]  # one ranking call per scene and artifact
@@ -203,6 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=["lang-nn", "lang-nn model.language=minilm"],
         help="synthetic: method specs, in pairs (bow, minilm) for the tables",
     )
+    ap.add_argument("--folds", default=None, help="synthetic: comma list of folds (default all)")
     ap.add_argument("--bow-artifact", default="artifacts/default")
     ap.add_argument("--minilm-artifact", default=None, help="an artifact built with --ranking-language minilm")
     ap.add_argument("--scenes", default=".cache/dme/scene-bench")
@@ -213,7 +257,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.set == "synthetic":
         if len(args.methods) % 2:
             raise SystemExit("--methods: give them in pairs (bow spec, minilm spec)")
-        report = synthetic_robustness(args.methods, args.seed)
+        folds = tuple(int(f) for f in args.folds.split(",")) if args.folds else None
+        report = synthetic_robustness(args.methods, args.seed, folds=folds)
         pairs = list(zip(args.methods[::2], args.methods[1::2], strict=True))
     else:
         if not args.minilm_artifact:

@@ -56,3 +56,19 @@ def test_table_has_one_row_per_kind_with_drops() -> None:
     assert len(lines) == 2 + len(robustness.VARIANTS)
     assert lines[2].startswith("| original | 10 |  | 50.0 |  |")
     assert "| synonym | 10 | 10 | 41.0 | +9.0 | 41.0 | +9.0 |" in lines
+
+
+def test_memoised_grid_similarities_are_the_same_values_and_follow_new_grids() -> None:
+    from dme.segmentation.ranking import SegmentDatabase, segment_grid, sparse_grids
+
+    rng = np.random.default_rng(0)
+    clouds = [rng.normal(0, 0.02 + 0.01 * k, (300, 3)) for k in range(4)]
+    db = SegmentDatabase.from_segments(clouds, [True] * 4, [(k, ("open", "the", "drawer")) for k in range(4)])
+    g1 = sparse_grids([segment_grid(c) for c in clouds[:2]])
+    g2 = sparse_grids([segment_grid(c) for c in clouds[2:]])
+    want1, want2 = db.grid_similarities(g1), db.grid_similarities(g2)
+    robustness.memoise_grid_similarities(db)
+    got1 = db.grid_similarities(g1)
+    assert db.grid_similarities(g1) is got1  # the same grids: not recomputed
+    np.testing.assert_array_equal(got1, want1)
+    np.testing.assert_array_equal(db.grid_similarities(g2), want2)  # new grids: recomputed
