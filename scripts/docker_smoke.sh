@@ -65,6 +65,10 @@ with DMEClient(url, timeout=120) as c:
     assert len(step.segment.point_indices) > 0 and len(step.trajectories) == 1
     print(f"docker_smoke: /v1/infer ok: segment of {len(step.segment.point_indices)} points, "
           f"trajectory {step.best.id} ({s.timings_ms['total']:.1f} ms)", file=sys.stderr)
+    import httpx  # the viewer's page and vendored three.js are package data of the installed service
+    ui = [httpx.get(f"{url}/ui/{f}", timeout=30) for f in ("", "viewer.js", "vendor/three/three.core.js")]
+    assert all(r.status_code == 200 for r in ui) and "viewer.js" in ui[0].text, [r.status_code for r in ui]
+    print("docker_smoke: /ui/ ok", file=sys.stderr)
 PY
 docker stop -t 10 "$CID" >/dev/null
 log "ok"

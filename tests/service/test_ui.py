@@ -1,7 +1,8 @@
 """The scene viewer: its files as served (``/ui/``), the ``alternatives`` option it asks the scene route for, and
 the page in a real headless Chromium (a scene sent through the form; the screenshot shows the segment
-highlighted). The browser test is skipped when no Chromium is installed, except under ``CI=true``, where a
-missing browser fails it.
+highlighted), and the file ``dme-client infer ... --html`` writes, opened from disk. The browser tests are
+skipped when no Chromium is installed, except under ``CI=true`` or ``DME_REQUIRE_BROWSER=1`` (.ci/run), where a
+missing browser fails them.
 
 pytest tests/service/test_ui.py
 """
@@ -36,8 +37,8 @@ def scene():  # type: ignore[no-untyped-def]
 def require_chromium() -> str:
     exe = find_chromium()
     if exe is None:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail("CI=true but no Chromium: apt-get install -y chromium (or set DME_CHROMIUM)")
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes") or os.environ.get("DME_REQUIRE_BROWSER") == "1":
+            pytest.fail("CI (CI=true or DME_REQUIRE_BROWSER=1) but no Chromium: apt-get install -y chromium")
         pytest.skip("no Chromium installed (apt-get install -y chromium)")
     return exe
 
