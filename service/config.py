@@ -10,6 +10,8 @@
 | ``DME_BODY_TIMEOUT_S`` | 30 | a request body not received whole within this many seconds → 408 (slow clients) |
 | ``DME_HEADER_TIMEOUT_S`` | 10 | a connection without a whole request head this long is closed (408; service.server) |
 | ``DME_WORKERS`` | 1 | uvicorn worker processes (each its own model and index; ``/metrics`` sums them) |
+| ``DME_RELOAD_POLL_S`` | 0.2 | several workers: how often each checks for a published artifact (service.reload_sync) |
+| ``DME_RELOAD_TIMEOUT_S`` | 120 | several workers: how long a reload waits for every worker to serve the new artifact |
 | ``DME_MAX_POINTS`` | 2,000,000 | points per cloud (scene or part); more → 413 |
 | ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
 | ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
@@ -62,6 +64,8 @@ class Settings(BaseSettings):
     header_timeout_s: float = Field(10.0, gt=0.0)
     workers: int = Field(1, ge=1, le=64)  # uvicorn worker processes (each loads its own model and index)
     max_points: int = Field(2_000_000, ge=1)
+    reload_poll_s: float = Field(0.2, gt=0.0)  # service.reload_sync: a stat of the published artifact this often
+    reload_timeout_s: float = Field(120.0, gt=0.0)  # a reload waits at most this long for every worker
     top_k_cap: int = Field(10, ge=1, le=1000)
     torch_threads: int = Field(1, ge=1)
     faiss_threads: int = Field(1, ge=1)

@@ -11,6 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from index_builder.artifact import Artifact, ModelLoader
+from service import reload_sync
 from service.admission import AdmissionPolicy
 from service.batching import MicroBatcher
 from service.config import Settings
@@ -65,9 +66,6 @@ class Runtime:
     metrics: Metrics = field(default_factory=Metrics)
 
     def __post_init__(self) -> None:
-        from service import segmenter
-
-        segmenter.configure(self.settings.segmentation_workers)
         if self.model_loader is None and self.settings.model_loader:
             self.model_loader = resolve_loader(self.settings.model_loader)
         self.in_flight = 0  # inference requests being served (counted by the routes)
@@ -84,6 +82,10 @@ class Runtime:
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
         self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision)
         self.holder.on_swap = self._on_swap
+        # several workers: the artifact published by a reload on any of them (service.reload_sync)
+        shared = reload_sync.state_dir()
+        self.reload_sync = reload_sync.ReloadSync(shared) if shared is not None else None
+        self._follow_task: asyncio.Task[None] | None = None
         # one thread runs every embedding + search batch (torch/FAISS use their own pinned pools inside it)
         self.compute_executor = ThreadPoolExecutor(1, thread_name_prefix="dme-compute")
         # input preparation (grids) and segmentation (Open3D): sized by DME_SEGMENTATION_WORKERS
@@ -107,16 +109,42 @@ class Runtime:
         # the grid kernels compile (or load from numba's cache) on a worker thread while the artifact loads; the
         # server listens only after both, so no request ever waits for a compile (seconds in a fresh container)
         warm = asyncio.get_running_loop().run_in_executor(self.cpu_executor, warm_grid_kernels)
+        path = self.settings.artifact
+        published = self.reload_sync.published() if self.reload_sync is not None else None
+        if published is not None:  # started (or restarted) after a reload: serve what the others serve
+            path = published.artifact
         try:
-            await self.holder.reload(self.settings.artifact, self.loader_executor)
+            await self.holder.reload(path, self.loader_executor)
         except Exception as exc:  # start anyway: /healthz answers, /readyz says why it is not ready
             self.holder.last_error = str(exc)
-            log.error("could not load artifact %s: %s", self.settings.artifact, exc)
+            log.error("could not load artifact %s: %s", path, exc)
+        if self.reload_sync is not None:
+            current = self.holder.current
+            self.reload_sync.acknowledge(
+                published.seq if published else 0, current.version if current else None, self.holder.last_error
+            )
+            self._follow_task = asyncio.create_task(
+                self.reload_sync.follow(self._current_version, self._follow_reload, self.settings.reload_poll_s)
+            )
         try:
             await warm
             self.grids_warm = True
         except Exception as exc:  # the kernels then compile on first use, on the worker threads (never the loop)
             log.warning("grid kernel warm-up failed: %s", exc)
+
+    def _current_version(self) -> str | None:
+        current = self.holder.current
+        return current.version if current is not None else None
+
+    async def _follow_reload(self, path: str) -> str:
+        """Load and swap the artifact another worker published (the reload route's own path, without HTTP)."""
+        try:
+            art, _ = await self.holder.reload(path, self.loader_executor)
+        except Exception:
+            self.metrics.reloads.labels("refused").inc()
+            raise
+        self.metrics.reloads.labels("ok").inc()
+        return art.version
 
     def queue_full(self, scene: bool) -> str | None:
         """Why one more inference request (a scene one with ``scene``) must wait its turn elsewhere, or None: a cap
@@ -136,6 +164,10 @@ class Runtime:
         return self.settings.inline_part_points if self.grids_warm else 0
 
     async def stop(self) -> None:
+        if self._follow_task is not None:
+            self._follow_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._follow_task
         await self.batcher.stop()
         for ex in (self.compute_executor, self.cpu_executor, self.loader_executor):
             ex.shutdown(wait=False, cancel_futures=True)

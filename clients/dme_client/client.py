@@ -340,7 +340,7 @@ class DMEClient(_Base):
         return str(self._send(self._METRICS))
 
     def reload(self, artifact: str | None = None) -> ReloadResult:
-        return ReloadResult(**self._send(self._reload(artifact)))
+        return ReloadResult.from_json(self._send(self._reload(artifact)))
 
 
 class AsyncDMEClient(_Base):
@@ -423,4 +423,4 @@ class AsyncDMEClient(_Base):
         return str(await self._send(self._METRICS))
 
     async def reload(self, artifact: str | None = None) -> ReloadResult:
-        return ReloadResult(**(await self._send(self._reload(artifact))))
+        return ReloadResult.from_json(await self._send(self._reload(artifact)))

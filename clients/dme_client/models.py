@@ -196,3 +196,8 @@ class ReloadResult:
     previous_version: str | None
     path: str
     trajectories: int
+    workers: dict[str, str] | None = None  # several server workers: the version each serves (pid → version)
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> ReloadResult:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})

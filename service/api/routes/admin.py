@@ -1,13 +1,16 @@
-"""Admin: reload a new artifact without downtime (disabled unless DME_ADMIN_API_KEY is set)."""
+"""Admin: reload a new artifact without downtime (disabled unless DME_ADMIN_API_KEY is set). With several workers
+the reload reaches every one of them before it answers (service.reload_sync)."""
 
 from __future__ import annotations
 
 import json
+from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request
 
 from index_builder.artifact import ArtifactError
 from service.api.deps import AdminAuth, RuntimeDep
+from service.runtime import Runtime
 from service.schemas import ErrorOut, ReloadOut
 
 router = APIRouter(prefix="/v1/admin", tags=["admin"], dependencies=[AdminAuth])
@@ -17,7 +20,8 @@ router = APIRouter(prefix="/v1/admin", tags=["admin"], dependencies=[AdminAuth])
     "/reload",
     operation_id="admin_reload",
     response_model=ReloadOut,
-    responses={code: {"model": ErrorOut} for code in (400, 401, 403, 422)},
+    response_model_exclude_unset=True,  # "workers" only with several workers
+    responses={code: {"model": ErrorOut} for code in (400, 401, 403, 409, 422, 503)},
     openapi_extra={
         "requestBody": {
             "required": False,
@@ -27,7 +31,7 @@ router = APIRouter(prefix="/v1/admin", tags=["admin"], dependencies=[AdminAuth])
         }
     },
 )
-async def reload(request: Request, runtime: RuntimeDep) -> dict[str, object]:
+async def reload(request: Request, runtime: RuntimeDep) -> dict[str, Any]:
     body = await request.body()
     path = runtime.settings.artifact
     if body.strip():
@@ -46,6 +50,34 @@ async def reload(request: Request, runtime: RuntimeDep) -> dict[str, object]:
             ok = False
         if not ok:
             raise HTTPException(422, "body: 'artifact' must be a non-empty path without NUL or lone surrogates")
+    sync = runtime.reload_sync
+    if sync is None:  # one worker: its own reload
+        return await _reload_here(runtime, path)
+    # several workers: one reload at a time; load here, publish, wait until every worker serves it
+    timeout = runtime.settings.reload_timeout_s
+    try:
+        async with sync.lock(timeout):
+            answer = await _reload_here(runtime, path)
+            seq = sync.publish(answer["path"], answer["artifact_version"])
+            sync.acknowledge(seq, answer["artifact_version"])
+            acks = await sync.wait_for(seq, runtime.settings.workers, timeout)
+    except TimeoutError:
+        raise HTTPException(409, f"another reload has been in progress for {timeout:g} s; retry later") from None
+    served = {str(pid): a.get("version") for pid, a in sorted(acks.items()) if a.get("seq", 0) >= seq}
+    behind = [
+        f"worker {pid}: {a.get('error') or 'serves ' + str(a.get('version'))}"
+        for pid, a in sorted(acks.items())
+        if a.get("seq", 0) >= seq and a.get("version") != answer["artifact_version"]
+    ]
+    missing = runtime.settings.workers - len(served)
+    if behind or missing > 0:
+        why = "; ".join(behind + ([f"{missing} worker(s) did not answer within {timeout:g} s"] if missing > 0 else []))
+        raise HTTPException(503, f"artifact {answer['artifact_version']} published, not served by every worker: {why}")
+    return {**answer, "workers": served}
+
+
+async def _reload_here(runtime: Runtime, path: str) -> dict[str, Any]:
+    """Load, warm and swap ``path`` in this worker (a refused artifact → 422, the old one keeps serving)."""
     old = runtime.holder.current
     try:
         new, _ = await runtime.holder.reload(path, runtime.loader_executor)
