@@ -166,6 +166,8 @@ def scene_robustness(
             vocabulary.update(model_vocab.words)
     scenes = load_scene_set(scenes_dir, split=split)[::every]
     hits: dict[str, dict[str, list[bool]]] = {lang: {v: [] for v in VARIANTS} for lang in arts}
+    picked: dict[str, dict[str, list[int]]] = {lang: {v: [] for v in VARIANTS} for lang in arts}  # candidate index
+    segmented: list[bool] = []  # some candidate has IoU ≥ 0.5 with the instructed part
     changed = dict.fromkeys(VARIANTS, 0)
     items: list[dict[str, Any]] = []
     t_all = time.perf_counter()
@@ -191,12 +193,16 @@ def scene_robustness(
             changed[v] += sum(a != " ".join(tokenize(b.text)) for a, b in zip(texts[v], sc.instructions, strict=True))
         flat = [t for v in VARIANTS for t in texts[v]]  # one ranking call per scene and artifact
         masks = [sc.mask(ins.part_label) for ins in sc.instructions]
+        ious = np.array([[iou(c.indices, m) for c in cands] for m in masks]).reshape(len(masks), len(cands))
+        segmented.extend(bool(len(cands)) and bool(r.max() >= IOU_OK) for r in ious)
         for lang, art in arts.items():
             choices = scene_path.choose(art, cands, sc.points, origin, flat) if cands else [(None, 0.0)] * len(flat)
             for j, v in enumerate(VARIANTS):
-                for i, mask in enumerate(masks):
+                for i in range(len(masks)):
                     cand, _ = choices[j * len(masks) + i]
-                    hits[lang][v].append(cand is not None and iou(cand.indices, mask) >= IOU_OK)
+                    ci = -1 if cand is None else cands.index(cand)
+                    picked[lang][v].append(ci)
+                    hits[lang][v].append(ci >= 0 and ious[i, ci] >= IOU_OK)
         for i, ins in enumerate(sc.instructions):
             items.append({"scene": sc.id, "part_label": ins.part_label, **{v: texts[v][i] for v in VARIANTS}})
         print(
@@ -212,12 +218,50 @@ def scene_robustness(
         "n": len(items),
         "changed": changed,
         "artifacts": artifacts,
+        "segmented": int(sum(segmented)),
         "methods": {
-            lang: {v: {"accuracy": 100.0 * float(np.mean(h[v])) if h[v] else 0.0, "hits": h[v]} for v in VARIANTS}
+            lang: {
+                v: {
+                    "accuracy": _pct(h[v]),
+                    # among the instructions whose part some candidate covers (ranking given segmentation)
+                    "accuracy_given_segmentation": _pct([x for x, ok in zip(h[v], segmented, strict=True) if ok]),
+                    # the same candidate as for the original instruction
+                    "same_choice": _pct(
+                        [a == b for a, b in zip(picked[lang][v], picked[lang]["original"], strict=True)]
+                    ),
+                    "hits": h[v],
+                    "picked": picked[lang][v],
+                }
+                for v in VARIANTS
+            }
             for lang, h in hits.items()
         },
         "items": items,
     }
+
+
+def _pct(flags: Sequence[bool]) -> float:
+    return 100.0 * float(np.mean(flags)) if len(flags) else 0.0
+
+
+def scene_table(report: dict[str, Any]) -> str:
+    """Markdown for the scene set: ranking accuracy given segmentation and the share of unchanged choices."""
+    m = report["methods"]
+    lines = [
+        "| kind | n given seg. | bow acc. given seg. % | drop | minilm acc. given seg. % | drop | "
+        "bow same choice % | minilm same choice % |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    key = "accuracy_given_segmentation"
+    for v in VARIANTS:
+        a, b = m["bow"][v][key], m["minilm"][v][key]
+        da, db = m["bow"]["original"][key] - a, m["minilm"]["original"][key] - b
+        drop = ("", "") if v == "original" else (f"{da:+.1f}", f"{db:+.1f}")
+        lines.append(
+            f"| {v} | {report['segmented']} | {a:.1f} | {drop[0]} | {b:.1f} | {drop[1]} | "
+            f"{m['bow'][v]['same_choice']:.1f} | {m['minilm'][v]['same_choice']:.1f} |"
+        )
+    return "\n".join(lines)
 
 
 def table(report: dict[str, Any], bow: str, minilm: str) -> str:
@@ -273,6 +317,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for bow, minilm in pairs:
         print(f"\n{report['set']} (seed {args.seed}): {bow} vs {minilm}\n")
         print(table(report, bow, minilm))
+    if args.set == "scenes":
+        print("\n" + scene_table(report))
     print(f"\n{report['wall_seconds']} s")
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

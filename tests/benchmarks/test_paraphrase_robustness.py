@@ -72,3 +72,16 @@ def test_memoised_grid_similarities_are_the_same_values_and_follow_new_grids() -
     assert db.grid_similarities(g1) is got1  # the same grids: not recomputed
     np.testing.assert_array_equal(got1, want1)
     np.testing.assert_array_equal(db.grid_similarities(g2), want2)  # new grids: recomputed
+
+
+def test_scene_table_reports_accuracy_given_segmentation_and_same_choice() -> None:
+    m = {
+        lang: {
+            v: {"accuracy_given_segmentation": 30.0 if v == "original" else 20.0, "same_choice": 100.0 - i}
+            for i, v in enumerate(robustness.VARIANTS)
+        }
+        for lang in ("bow", "minilm")
+    }
+    lines = robustness.scene_table({"methods": m, "segmented": 7}).splitlines()
+    assert len(lines) == 2 + len(robustness.VARIANTS)
+    assert "| unseen_word | 7 | 20.0 | +10.0 | 20.0 | +10.0 | 94.0 | 94.0 |" in lines
