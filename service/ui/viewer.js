@@ -132,20 +132,25 @@ export class SceneView {
       if (best) this.group.add(trajectory(best.waypoints_scene, diag));
       if (s === 0) target = new THREE.Box3(vec(seg.bbox_min), vec(seg.bbox_max)).getCenter(new THREE.Vector3());
     });
-    this.frameCamera(target, sensorOrigin ? vec(sensorOrigin) : new THREE.Vector3(), diag, answer);
+    const size = box.getSize(new THREE.Vector3());
+    const extent = Math.max(size.x, size.y, size.z) || 1;
+    this.frameCamera(target, sensorOrigin ? vec(sensorOrigin) : new THREE.Vector3(), diag, extent, answer);
     this.render();
     return { drawn: cloud.length / 3 + segment.length / 3, segment: segment.length / 3, stride };
   }
 
-  /** Look from the sensor (a little behind it) at ``target``; up is +z, or −y for an optical-frame cloud. */
-  frameCamera(target, origin, diag, answer) {
+  /** Look at ``target`` from the sensor's side, near enough for the cloud to fill the view but not farther than
+   * a little behind the sensor; up is +z, or −y for an optical-frame cloud. */
+  frameCamera(target, origin, diag, extent, answer) {
     const optical = answer?.frame?.convention === 'optical';
     this.camera.up.set(0, optical ? -1 : 0, optical ? 0 : 1);
     const back = origin.clone().sub(target);
     if (back.length() < 1e-6) back.set(0, optical ? 0 : -1, optical ? -1 : 0).multiplyScalar(diag);
-    this.camera.position.copy(origin).addScaledVector(back, 0.3);
+    const fit = (0.6 * extent) / Math.tan(THREE.MathUtils.degToRad(this.camera.fov) / 2);
+    const dist = Math.min(1.3 * back.length(), fit);
+    this.camera.position.copy(target).addScaledVector(back.normalize(), dist);
     this.camera.near = diag / 1000;
-    this.camera.far = diag * 20 + back.length() * 2;
+    this.camera.far = diag * 20 + dist * 2;
     this.camera.updateProjectionMatrix();
     this.controls.target.copy(target);
     this.controls.update();
@@ -175,7 +180,7 @@ function trajectory(waypoints, diag) {
     new THREE.LineBasicMaterial({ color: COLORS.path }),
   );
   group.add(line);
-  const r = Math.min(0.01, Math.max(0.002, diag * 0.003));
+  const r = Math.min(0.012, Math.max(0.003, diag * 0.004));
   waypoints.forEach((w, i) => {
     const m = new THREE.Mesh(
       new THREE.SphereGeometry(r, 12, 8),
