@@ -37,6 +37,13 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--nprobe", type=int, default=16, help="IVF lists searched per query")
     parser.add_argument("--hnsw-m", type=int, default=32, help="HNSW graph degree")
     parser.add_argument("--ef-search", type=int, default=64, help="HNSW efSearch")
+    parser.add_argument("--ef-construction", type=int, default=80, help="HNSW efConstruction")
+    parser.add_argument(
+        "--hnsw-metric",
+        choices=["l2", "ip"],
+        default="l2",
+        help="HNSW graph metric: l2 = on the MIPS→L2 reduction (default), ip = METRIC_INNER_PRODUCT",
+    )
     parser.add_argument("--batch-size", type=int, default=1024, help="trajectories embedded per batch")
     parser.add_argument("--no-segments", action="store_true", help="skip the training-segment database")
     parser.add_argument(
@@ -73,7 +80,13 @@ def run(args: argparse.Namespace) -> int:
         data_path=args.data_path,
         dataset_options=parse_key_values(args.dataset_option, "--dataset-option"),
         index=IndexConfig(
-            kind=args.index, nlist=args.nlist, nprobe=args.nprobe, hnsw_m=args.hnsw_m, ef_search=args.ef_search
+            kind=args.index,
+            nlist=args.nlist,
+            nprobe=args.nprobe,
+            hnsw_m=args.hnsw_m,
+            ef_construction=args.ef_construction,
+            ef_search=args.ef_search,
+            hnsw_metric=args.hnsw_metric,
         ),
         batch_size=args.batch_size,
         segments=not args.no_segments,
