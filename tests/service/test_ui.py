@@ -161,3 +161,18 @@ def test_cli_html_file_opens_offline_with_the_segment_highlighted(server: str, s
     (SCREENSHOT.parent / "ui-html-screenshot.png").write_bytes(png)
     assert f"{n_seg} segment points highlighted" in status
     assert count_color(png, SEGMENT_RGB) > 300
+
+
+def test_alternatives_per_step_of_a_manual_with_a_json_body(server: str, scene) -> None:  # type: ignore[no-untyped-def]
+    body = {
+        "points": np.round(scene.points, 5).tolist(),
+        "steps": ["Pull the handle", "Push the lever down"],
+        "sensor_origin": scene.sensor_origin.tolist(),
+    }
+    r = httpx.post(server + "/v1/infer", params={"alternatives": 2}, json=body, timeout=120)
+    assert r.status_code == 200, r.text
+    steps = r.json()["steps"]
+    assert [s["instruction"] for s in steps] == body["steps"]
+    for s in steps:
+        assert 1 <= len(s["candidates"]) <= 2
+        assert all(c["score"] <= s["segment"]["score"] + 1e-9 for c in s["candidates"])
