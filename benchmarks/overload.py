@@ -9,8 +9,10 @@ and ``after`` = the defaults) gets its own server (``python -m service``, one wo
 route is driven by a ramp of closed-loop clients (``--concurrency``, each level ``--seconds``; raw asyncio on
 uvloop, one keep-alive connection each): a client sends its next request when the last is answered, and after a
 429 waits what its ``Retry-After`` says (as ``dme_client`` does; ``--backoff S`` replaces that with S seconds, 0 =
-retry at once). Reported per level: admitted (200) requests, their p50 / p99 latency as the client saw it, the
-share of 429s, 429s without a ``Retry-After`` header and every other outcome (errors). The load generator runs in
+retry at once). Reported per level: admitted (200) requests, their p50 / p99 latency as the client saw it, how many
+admitted requests the server itself timed over 100 ms (its ``dme_request_seconds`` histogram: the rest of a
+client-seen p99 is spent outside the app, before it or in the operating system), the share of 429s, 429s
+without a ``Retry-After`` header and every other outcome (errors). The load generator runs in
 this process, on the same machine as the server.
 
 Part requests send a synthetic part (raw float32), scene requests a synthetic scene up-sampled with jitter to
@@ -25,6 +27,7 @@ import os
 import time
 from pathlib import Path
 from urllib.parse import urlencode, urlsplit
+from urllib.request import urlopen
 
 import numpy as np
 import uvloop
@@ -137,6 +140,26 @@ async def ramp_level(
     }
 
 
+def slow_server_side(url: str, route: str, over_s: float = 0.1) -> int:
+    """Requests to ``route`` the server itself timed over ``over_s`` so far (``dme_request_seconds`` histogram,
+    from the first middleware to the answer; a 429 takes well under a millisecond, so these are admitted ones)."""
+    from prometheus_client.parser import text_string_to_metric_families
+
+    text = urlopen(url + "/metrics", timeout=10).read().decode()
+    count = under = 0.0
+    for family in text_string_to_metric_families(text):
+        if family.name != "dme_request_seconds":
+            continue
+        for sample in family.samples:
+            if sample.labels.get("route") != route:
+                continue
+            if sample.name.endswith("_count"):
+                count = sample.value
+            elif sample.name.endswith("_bucket") and float(sample.labels["le"]) == over_s:
+                under = sample.value
+    return int(count - under)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--artifact", type=Path, default=Path("artifacts/default"))
@@ -163,9 +186,10 @@ def main() -> None:
         + f", scene {len(scene):,} points, part {len(part)} points"
     )
     print(
-        "| setting | route | clients | admitted | req/s | p50 ms | p99 ms | 429 share | 429 w/o Retry-After | errors |"
+        "| setting | route | clients | admitted | req/s | p50 ms | p99 ms | server-side > 100 ms | 429 share "
+        "| 429 w/o Retry-After | errors | load |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, env in settings:
         with serve_in_subprocess(args.artifact, env, ready_timeout_s=300) as url:
             for route, path, pts, params in routes:
@@ -173,12 +197,14 @@ def main() -> None:
                 uvloop.run(ramp_level(url, request, 2, 2.0, 0.0))  # warm-up
                 for clients in args.concurrency:
                     load = os.getloadavg()[0]
+                    slow0 = slow_server_side(url, path)
                     r = uvloop.run(ramp_level(url, request, clients, args.seconds, args.backoff))
+                    slow = slow_server_side(url, path) - slow0
                     errs = sum(r["errors"].values()) if r["errors"] else 0  # type: ignore[union-attr]
                     print(
                         f"| {name} | {route} | {clients} | {r['admitted']} | {r['rps']:.1f} | {r['p50']:.1f} | "
-                        f"{r['p99']:.1f} | {r['shed_share']:.1%} | {r['no_retry_after']} | {errs} "
-                        f"{r['errors'] or ''} | (load {load:.1f})",
+                        f"{r['p99']:.1f} | {slow} | {r['shed_share']:.1%} | {r['no_retry_after']} | {errs} "
+                        f"{r['errors'] or ''} | {load:.1f} |",
                         flush=True,
                     )
 
