@@ -121,12 +121,17 @@ def test_browser_sends_a_scene_and_shows_the_segment(server: str, scene, tmp_pat
         assert page.evaluate("document.body.dataset.state") == "done", (status, page.console)
         png = page.screenshot()
         answer = page.evaluate("window.dme.answer")
+        # a large cloud is thinned for display, its segment points all kept (600k random points, the same answer)
+        big = page.evaluate(
+            "window.dme.view.show(Float32Array.from({length: 3 * 600000}, Math.random), window.dme.answer)"
+        )
     SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
     SCREENSHOT.write_bytes(png)
     n_seg = len(answer["steps"][0]["segment"]["point_indices"])
     assert f"{n_seg} segment points highlighted" in status
     assert answer["steps"][0]["candidates"], "the page asks for runner-up candidates"
     assert count_color(before, SEGMENT_RGB) == 0
+    assert big["stride"] == 3 and big["segment"] == n_seg and big["drawn"] <= 250_000 + n_seg
     highlighted = count_color(png, SEGMENT_RGB)
     grey = count_color(png, (0x8A, 0x90, 0x99), tolerance=12)
     assert highlighted > 300, f"{highlighted} segment-coloured pixels; console: {page.console}"
