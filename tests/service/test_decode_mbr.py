@@ -15,11 +15,11 @@ import pytest
 from fastapi.testclient import TestClient
 
 from dme.evaluation.decoding import mbr_pick, mbr_weights
+from index_builder.errors import ArtifactMismatchError
 from index_builder.testing import LINEAR_LOADER
 from service.config import Settings
 from service.decoding import check_decode
 from service.main import create_app
-from service.payloads import RequestError
 
 PTS = np.random.default_rng(0).normal(scale=0.03, size=(300, 3)).astype("<f4")
 RAW = {"Content-Type": "application/octet-stream"}
@@ -80,6 +80,6 @@ def test_unknown_decode_and_artifact_without_matrix_are_422(client: TestClient) 
     assert client.post("/v1/infer/part", json=body, params={"decode": "mbr"}).json()["decode"] == "argmax"
     art = client.app.state.runtime.holder.current  # type: ignore[attr-defined]
     check_decode(art, "mbr")
-    with pytest.raises(RequestError, match="no library DTW-MT matrix"):
+    with pytest.raises(ArtifactMismatchError, match="no library DTW-MT matrix"):
         check_decode(dataclasses.replace(art, dtw=None), "mbr")
     check_decode(dataclasses.replace(art, dtw=None), "argmax")

@@ -21,7 +21,12 @@ from dme_client import (
     ValidationError,
 )
 
+from dme.data.types import DataError
+from index_builder.errors import ArtifactMismatchError, BadInputError, NoCandidateError
+from index_builder.scene_path import NoSegmentDatabaseError
 from index_builder.testing import LINEAR_LOADER
+from service.errors import NotReadyError, OverloadedError, install_error_handlers, status_of
+from service.payloads import RequestError
 from service.testing import serve_in_subprocess
 
 PTS = (np.random.default_rng(0).normal(scale=0.03, size=(200, 3))).astype("<f4")
@@ -128,3 +133,37 @@ def test_inference_key_and_disabled_admin(keyed_server: str) -> None:
         with pytest.raises(UnauthorizedError, match="admin routes are disabled") as e:
             c.reload()
         assert e.value.status == 403
+
+
+@pytest.mark.parametrize(
+    ("exc", "status"),
+    [
+        (BadInputError("up: must be a non-zero direction"), 422),
+        (NoCandidateError("no part-sized segment found in the scene"), 422),
+        (ArtifactMismatchError("decode=mbr: artifact v1 has no library DTW-MT matrix"), 422),
+        (DataError("waypoint 3: quaternion is not unit length"), 422),
+        (NotReadyError("the model and index are not loaded yet"), 503),
+        (NoSegmentDatabaseError("artifact v1 has no segment database"), 503),
+        (OverloadedError("this worker already has 8 inference requests in flight", 2), 429),
+        (RequestError(413, "scene: 9 points is more than the limit of 8"), 413),
+    ],
+)
+def test_mapping_of_each_error_kind_to_its_status(exc: Exception, status: int) -> None:
+    from fastapi import FastAPI
+    from fastapi.testclient import TestClient
+
+    app = FastAPI()
+    install_error_handlers(app)
+
+    @app.get("/fail")
+    async def fail() -> None:
+        raise exc
+
+    r = TestClient(app).get("/fail")
+    assert r.status_code == status and r.json() == {"detail": str(exc)}
+    assert r.headers.get("retry-after") == ("2" if isinstance(exc, OverloadedError) else None)
+
+
+def test_mapping_leaves_other_exceptions_unmapped() -> None:
+    assert status_of(RuntimeError("a bug")) == 500 and status_of(KeyError("x")) == 500
+    assert status_of(NoCandidateError("none")) == 422  # by class, not by message

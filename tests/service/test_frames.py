@@ -18,11 +18,11 @@ from fastapi.testclient import TestClient
 
 from dme.data.types import Trajectory
 from dme.segmentation.toy import toy_scene
+from index_builder.errors import BadInputError
 from index_builder.testing import LINEAR_LOADER
 from service.config import Settings
 from service.frames import R_ZUP_OPTICAL, SpeedModel, rotation_up, sensor_frame, time_from_start
 from service.main import create_app
-from service.payloads import RequestError
 
 RAW = {"Content-Type": "application/octet-stream"}
 
@@ -140,7 +140,7 @@ def test_time_from_start_model() -> None:
 
 
 def test_contradictory_or_unknown_frames_are_refused(client: TestClient, scene) -> None:  # type: ignore[no-untyped-def]
-    with pytest.raises(RequestError, match="not both"):
+    with pytest.raises(BadInputError, match="not both"):
         sensor_frame("optical", np.eye(4), np.array([0.0, -1.0, 0.0]), None)
     for params, msg in [
         ({"frame_convention": "enu"}, "frame_convention"),
