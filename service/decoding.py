@@ -16,15 +16,14 @@ import numpy as np
 
 from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE, mbr_weights
 from index_builder.artifact import Artifact
-from service.payloads import RequestError
+from index_builder.errors import ArtifactMismatchError
 
 DECODINGS = ("argmax", "mbr")
 
 
 def check_decode(artifact: Artifact, decode: str) -> None:
     if decode == "mbr" and artifact.dtw is None:
-        raise RequestError(
-            422,
+        raise ArtifactMismatchError(
             f"decode=mbr: artifact {artifact.version} has no library DTW-MT matrix (dtw_mt.npy); rebuild it with "
             "dme build-index (libraries up to BuildConfig.dtw_matrix_max trajectories) or use decode=argmax",
         )

@@ -33,7 +33,7 @@ from typing import Any, Literal
 import numpy as np
 
 from dme.data.types import Trajectory
-from service.payloads import RequestError
+from index_builder.errors import BadInputError
 
 Convention = Literal["z_up", "optical"]
 CONVENTIONS: tuple[str, ...] = ("z_up", "optical")
@@ -90,7 +90,7 @@ def rotation_up(up: np.ndarray, convention: str) -> np.ndarray:
     possible (its image-up direction when it looks straight along ``up``)."""
     norm = float(np.linalg.norm(up))
     if not np.isfinite(norm) or norm < 1e-9:
-        raise RequestError(422, "up: must be a non-zero direction, e.g. [0, -1, 0] for a level optical camera")
+        raise BadInputError("up: must be a non-zero direction, e.g. [0, -1, 0] for a level optical camera")
     u = np.asarray(up, np.float64) / norm
     forward = _FORWARD[convention]
     f = forward - (forward @ u) * u
@@ -103,13 +103,14 @@ def rotation_up(up: np.ndarray, convention: str) -> np.ndarray:
 def sensor_frame(
     convention: str | None, T_world_sensor: np.ndarray | None, up: np.ndarray | None, frame_id: str | None
 ) -> SensorFrame:
-    """The :class:`SensorFrame` of a request's (validated) fields; 422 for contradictory ones."""
+    """The :class:`SensorFrame` of a request's (validated) fields; :class:`BadInputError` (422) for contradictory
+    ones."""
     conv = convention or "z_up"
     if conv not in CONVENTIONS:
-        raise RequestError(422, f"frame_convention: {convention!r} is unknown; use one of {', '.join(CONVENTIONS)}")
+        raise BadInputError(f"frame_convention: {convention!r} is unknown; use one of {', '.join(CONVENTIONS)}")
     if T_world_sensor is not None and up is not None:
-        raise RequestError(
-            422, "send either T_world_sensor (the sensor pose in a z-up world) or up (the up direction), not both"
+        raise BadInputError(
+            "send either T_world_sensor (the sensor pose in a z-up world) or up (the up direction), not both"
         )
     T: np.ndarray | None = None
     if T_world_sensor is not None:

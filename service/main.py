@@ -15,20 +15,17 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import FastAPI, Request
-from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
-from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from starlette._utils import get_route_path, is_async_callable
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from dme.data.types import DataError
 from index_builder.artifact import ModelLoader
 from service.api.routes import api_router
 from service.api.routes.examples import add_openapi_examples
 from service.config import Settings
+from service.errors import install_error_handlers
 from service.metrics import Metrics
-from service.payloads import RequestError
 from service.runtime import Runtime
 
 log = logging.getLogger("dme.service")
@@ -158,8 +155,8 @@ class InferenceFastPath:
     matching across the included routers cost more CPU per request than parsing the body).
 
     Same responses as through the router: ``scope["route"]`` is set to the matched route (the metrics label),
-    an exception from the endpoint goes to the app's own exception handler for its type (RequestError,
-    DataError, HTTPException, ...) and anything unhandled propagates to Starlette's 500. Every other request,
+    an exception from the endpoint goes to the app's own exception handler for its type (:mod:`service.errors`,
+    HTTPException, ...) and anything unhandled propagates to Starlette's 500. Every other request,
     method or path (a trailing slash, GET → 405, ...) goes through the router as before. Innermost user
     middleware, so CORS and the metrics still wrap it.
     """
@@ -228,21 +225,7 @@ def create_app(settings: Settings | None = None, model_loader: ModelLoader | Non
 
     app.openapi = openapi_with_examples  # type: ignore[method-assign]
 
-    @app.exception_handler(RequestError)
-    async def _request_error(_: Request, exc: RequestError) -> JSONResponse:
-        return JSONResponse({"detail": exc.message}, status_code=exc.status)
-
-    @app.exception_handler(DataError)
-    async def _data_error(_: Request, exc: DataError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=422)
-
-    @app.exception_handler(RequestValidationError)
-    async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        parts = []
-        for err in exc.errors():
-            loc = ".".join(str(x) for x in err.get("loc", ()) if x not in ("body", "query", "path"))
-            parts.append(f"{loc or 'request'}: {err.get('msg')}")
-        return JSONResponse({"detail": "; ".join(parts)}, status_code=422)
+    install_error_handlers(app)  # every error's HTTP status (service.errors)
 
     app.add_middleware(InferenceFastPath, fastapi_app=app)
     if settings.cors_origins:

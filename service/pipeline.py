@@ -22,6 +22,7 @@ from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE
 from dme.language import tokenize
 from dme.trajectory import transform
 from index_builder.artifact import Artifact
+from index_builder.errors import NoCandidateError
 from index_builder.inputs import part_inputs
 from service.batching import MicroBatcher
 from service.decoding import check_decode, mbr_rank
@@ -40,6 +41,12 @@ class Timer:
         now = time.perf_counter()
         self.ms[stage] = self.ms.get(stage, 0.0) + (now - self._last) * 1000.0
         self._last = now
+
+    def add(self, other: Timer) -> None:
+        """Add ``other``'s stage times to these (a sub-request's); this timer's next lap starts now."""
+        for stage, ms in other.ms.items():
+            self.ms[stage] = self.ms.get(stage, 0.0) + ms
+        self._last = time.perf_counter()
 
     def total(self) -> dict[str, float]:
         return {
@@ -296,10 +303,12 @@ async def infer_scene(
     decode: str = "argmax",
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
     alternatives: int = 0,
+    segmentation_threads: int = 1,
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
-    ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores)."""
+    ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores);
+    ``segmentation_threads``: Open3D's threads per segmentation (``DME_SEGMENTATION_WORKERS``)."""
     from service import segmenter
 
     loop = asyncio.get_running_loop()
@@ -309,13 +318,13 @@ async def infer_scene(
     # the sensor sits at the origin of its own frame unless told otherwise (with T_world_sensor: at T's translation)
     origin = sensor.origin_in(np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, float))
     points = sensor.points_in(points)
-    candidates = await loop.run_in_executor(seg_executor, segmenter.candidates, points, origin, artifact)
+    candidates = await loop.run_in_executor(
+        seg_executor, segmenter.candidates, points, origin, artifact, segmentation_threads
+    )
     timer.lap("segmentation")
     if not candidates:
-        from service.payloads import RequestError
-
-        raise RequestError(
-            422, "no part-sized segment found in the scene; send a cloud of the appliance (metres, sensor frame)"
+        raise NoCandidateError(
+            "no part-sized segment found in the scene; send a cloud of the appliance (metres, sensor frame)"
         )
     choices = await loop.run_in_executor(
         seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions)
@@ -335,9 +344,7 @@ async def infer_scene(
             artifact, batcher, executor, part_pts, instruction, search_k(artifact, k, decode), step_timer,
             scene_pts_part, origin_part,
         )  # fmt: skip
-        for stage, ms in step_timer.ms.items():
-            timer.ms[stage] = timer.ms.get(stage, 0.0) + ms
-        timer._last = time.perf_counter()
+        timer.add(step_timer)
         frame_out = sensor.frame_out(cand.frame)
         steps.append(
             {

@@ -16,6 +16,7 @@ from pydantic import SecretStr
 
 from index_builder.artifact import Artifact
 from service.config import Settings
+from service.errors import NotReadyError
 from service.runtime import Runtime
 
 
@@ -34,10 +35,11 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
 def current_artifact(runtime: Runtime) -> Artifact:
-    """The artifact this request will use from start to end (a reload swaps only later requests); 503 if none."""
+    """The artifact this request will use from start to end (a reload swaps only later requests); 503 if none
+    (:class:`~service.errors.NotReadyError`)."""
     art = runtime.holder.current
     if art is None:
-        raise HTTPException(503, "the model and index are not loaded yet; retry shortly (see /readyz)")
+        raise NotReadyError("the model and index are not loaded yet; retry shortly (see /readyz)")
     return art
 
 

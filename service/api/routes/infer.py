@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
 from index_builder.artifact import Artifact
 from service.api.deps import check_inference_key, current_artifact
+from service.errors import OverloadedError
 from service.frames import CONVENTIONS, sensor_frame
 from service.payloads import CONTENT_TYPES, RequestError, parse_cloud_request
 from service.pipeline import Timer, dumps, infer_part, infer_scene
@@ -121,7 +122,7 @@ def _begin(request: Request, scene: bool) -> tuple[Runtime, Artifact]:
     reason = runtime.queue_full(scene)
     if reason is not None:
         runtime.metrics.shed.labels("scene" if scene else "part").inc()
-        raise HTTPException(429, reason, headers={"Retry-After": str(runtime.settings.retry_after_s)})
+        raise OverloadedError(reason, runtime.settings.retry_after_s)
     return runtime, art
 
 
@@ -202,6 +203,7 @@ async def infer_scene_route(request: Request) -> Response:
             req.decode,
             s.mbr_temperature,
             alternatives,
+            segmentation_threads=s.segmentation_workers,
         )
     finally:
         runtime.in_flight -= 1
