@@ -202,7 +202,7 @@ def scene_robustness(
                     cand, _ = choices[j * len(masks) + i]
                     ci = -1 if cand is None else cands.index(cand)
                     picked[lang][v].append(ci)
-                    hits[lang][v].append(ci >= 0 and ious[i, ci] >= IOU_OK)
+                    hits[lang][v].append(bool(ci >= 0 and ious[i, ci] >= IOU_OK))
         for i, ins in enumerate(sc.instructions):
             items.append({"scene": sc.id, "part_label": ins.part_label, **{v: texts[v][i] for v in VARIANTS}})
         print(
