@@ -27,7 +27,6 @@ import json
 import math
 from dataclasses import dataclass, field
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +44,7 @@ MAX_ERRORS = 50  # errors listed before the rest are counted only
 PART_OFFSET_WARN_M = 0.3  # a part cloud centred farther than this from its frame's origin: likely not in its part frame
 TRAJECTORY_OFFSET_WARN_M = 1.0  # a waypoint farther than this from the part: likely another frame or unit
 GRIPPER_CODES = {"open": 0, "closed": 1, "holding": 2}
+SCHEMA_DIR = Path(__file__).with_name("schemas")
 
 
 class LibraryFormatError(DataError):
@@ -65,7 +65,7 @@ class LibraryFormatError(DataError):
 @cache
 def schema(name: str) -> dict[str, Any]:
     """A shipped JSON Schema: ``library`` or ``demo`` (``dme/data/schemas/<name>.schema.json``)."""
-    text = resources.files("dme.data").joinpath("schemas", f"{name}.schema.json").read_text(encoding="utf-8")
+    text = (SCHEMA_DIR / f"{name}.schema.json").read_text(encoding="utf-8")  # package data (pyproject.toml)
     return json.loads(text)
 
 
