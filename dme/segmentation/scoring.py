@@ -123,6 +123,32 @@ def rank_candidates(
     return [(int(i), float(terms.score[i])) for i in order]
 
 
+def step_probabilities(
+    scene_points: np.ndarray,
+    candidates: Sequence[object],
+    steps_tokens: Sequence[Sequence[str]],
+    db: SegmentDatabase,
+    sensor_origin: np.ndarray | None = None,
+    pointed: Sequence[np.ndarray | None] | None = None,
+) -> np.ndarray:
+    """(steps, C): per manual step the candidates' ψ clipped at 0 and renormalised over the candidates (ψ⁺ / Σψ⁺;
+    uniform when every ψ is 0) — what :func:`choose_parts_for_manual` picks from, for callers that also want the
+    runners-up."""
+    grids = candidate_grids(candidates)
+    origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
+    feats = candidate_features(scene_points, candidates, origin)
+    sized = db.config.size_sigma > 0 and db.extents is not None
+    ext = extents_of([c.points for c in candidates]) if sized else None  # type: ignore[attr-defined]
+    probs = []
+    for k, tokens in enumerate(steps_tokens):
+        pt = None if pointed is None else pointed[k]
+        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext).score
+        s = np.maximum(s, 0.0)
+        total = float(s.sum())
+        probs.append(s / total if total > 0 else np.full(len(s), 1.0 / len(s)))
+    return np.stack(probs)
+
+
 def choose_parts_for_manual(
     scene_points: np.ndarray,
     candidates: Sequence[object],
@@ -143,19 +169,7 @@ def choose_parts_for_manual(
         return []
     if not candidates:
         return [(-1, 0.0) for _ in steps_tokens]
-    grids = candidate_grids(candidates)
-    origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
-    feats = candidate_features(scene_points, candidates, origin)
-    sized = db.config.size_sigma > 0 and db.extents is not None
-    ext = extents_of([c.points for c in candidates]) if sized else None  # type: ignore[attr-defined]
-    probs = []
-    for k, tokens in enumerate(steps_tokens):
-        pt = None if pointed is None else pointed[k]
-        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext).score
-        s = np.maximum(s, 0.0)
-        total = float(s.sum())
-        probs.append(s / total if total > 0 else np.full(len(s), 1.0 / len(s)))
-    p = np.stack(probs)  # (steps, C)
+    p = step_probabilities(scene_points, candidates, steps_tokens, db, sensor_origin, pointed)
     if distinct and p.shape[1] >= p.shape[0]:
         rows, cols = linear_sum_assignment(-np.log(p + 1e-12))
         choice = dict(zip(rows.tolist(), cols.tolist(), strict=True))
