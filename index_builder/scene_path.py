@@ -8,6 +8,8 @@ both call these functions, so the evaluation's numbers are the service's::
     (cand, score), = choose(artifact, cands, points, origin, ["pull the handle"])
     part_pts, others, origin_part = part_frame_inputs(cand, points, origin)
     scores, ids = retrieve_numpy(artifact, part_pts, "pull the handle", 1, others, origin_part)
+    reg = refine_frame(artifact, artifact.library.row_of[int(ids[0])], cand, points, "icp")
+    reg.transform, reg.fitness, reg.rmse   # the frame mapping the retrieved part-frame trajectory into the scene
 
 Run the tests: ``pytest tests/index_builder/test_scene_path.py``.
 """
@@ -18,13 +20,16 @@ import importlib
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dme.language import tokenize
 from index_builder.artifact import Artifact, ArtifactError, load_artifact
 from index_builder.inputs import part_inputs
+
+if TYPE_CHECKING:
+    from dme.geometry.registration import Registration
 
 
 class NoSegmentDatabaseError(ArtifactError):
@@ -83,6 +88,30 @@ def part_frame_inputs(cand: Any, points: np.ndarray, origin: np.ndarray) -> tupl
     others = ((points[keep].astype(np.float64) - t) @ R).astype(np.float32)
     origin_part = ((np.asarray(origin, np.float64) - t) @ R).astype(np.float32)
     return cand.part_points(), others, origin_part
+
+
+REFINE_METHODS = ("none", "icp")  # pose refinement of the retrieved trajectory (dme.geometry.registration)
+
+
+def refine_frame(
+    artifact: Artifact, row: int, cand: Any, points: np.ndarray, method: str = "icp", config: Any = None
+) -> Registration:
+    """The frame to map library row ``row``'s trajectory into the scene with, as a
+    :class:`dme.geometry.registration.Registration` of the row's library part to the observed segment
+    ``points[cand.indices]``: for icp refined from ``cand.frame``; for none ``cand.frame`` with its fit score. The
+    start with a NaN fit and a reason when the artifact's library has no part points."""
+    if method not in REFINE_METHODS:
+        raise ValueError(f"refine: {method!r} is unknown; use one of {', '.join(REFINE_METHODS)}")
+    from dme.geometry.registration import Registration, evaluate_part_frame, refine_part_frame
+
+    library_points = artifact.library.part_cloud(row)
+    if library_points is None:
+        nan = float("nan")
+        reason = "the artifact's library has no part points (rebuild it, or scripts/add_part_points.py)"
+        return Registration(np.asarray(cand.frame, np.float64), nan, nan, False, nan, nan, method, reason)
+    if method == "none":
+        return evaluate_part_frame(library_points, points[cand.indices], cand.frame, config)
+    return refine_part_frame(library_points, points[cand.indices], cand.frame, config)
 
 
 def search_k(artifact: Artifact, k: int) -> int:

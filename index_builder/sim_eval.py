@@ -6,10 +6,13 @@ baseline (:mod:`dme.sim`).
 
 Rows: ``expert`` (ground truth: :func:`dme.sim.episode.expert_plan`); ``dme`` (the service's scene path in process,
 :mod:`index_builder.scene_path`: segment → choose → part-frame inputs → retrieve, the top trajectory mapped into
-the scene with the chosen candidate's frame, :func:`part_to_scene`); ``blind`` (the same chosen segment, then:
-approach its centroid from the sensor's side with open fingers, close, pull 10 cm back towards the sensor, let
-go). Pose refinement of the retrieved trajectory (e.g. ICP of the library part to the observed part) plugs in at
-:func:`part_to_scene`. Writes ``report.json``, ``table.md`` and roll-out PNGs (:func:`dme.sim.evaluate.write_outputs`).
+the scene with the chosen candidate's frame, :func:`part_to_scene`); ``dme+icp`` (the same retrieval, the frame
+refined by point-to-plane ICP of the retrieved demo's library part to the observed segment,
+:func:`index_builder.scene_path.refine_frame`; needs an artifact whose library has part points, e.g.
+``scripts/add_part_points.py``); ``blind`` (the same chosen segment, then: approach its centroid from the sensor's
+side with open fingers, close, pull 10 cm back towards the sensor, let go). ``--icp-*`` set the ICP
+(:class:`dme.geometry.registration.RegistrationConfig`). Writes ``report.json``, ``table.md`` and roll-out PNGs
+(:func:`dme.sim.evaluate.write_outputs`).
 """
 
 from __future__ import annotations
@@ -17,32 +20,52 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from dme.data.types import Gripper, Trajectory
+from dme.geometry.registration import Registration, RegistrationConfig
 from dme.sim.episode import Plan, SimScene, default_builder, expert_plan, tool_frame
 from dme.sim.evaluate import add_run_arguments, resolve_run, run_and_report
 from dme.trajectory import transform
 from index_builder import scene_path
 from index_builder.artifact import Artifact
 
-ROWS = ("expert", "dme", "blind")
+ROWS = ("expert", "dme", "dme+icp", "blind")
 
 
-def part_to_scene(cand: Any, trajectory: Trajectory, points: np.ndarray) -> Trajectory:
-    """The retrieved (part-frame) trajectory in the scene: the candidate's frame, unrefined. The hook for pose
-    refinement: replace the frame with one registered to ``points[cand.indices]``."""
-    return transform(trajectory, np.asarray(cand.frame, np.float64))
+def part_to_scene(cand: Any, trajectory: Trajectory, registration: Registration | None = None) -> Trajectory:
+    """The retrieved (part-frame) trajectory in the scene: with the refined frame of ``registration`` when given
+    (:func:`index_builder.scene_path.refine_frame`), else the candidate's frame."""
+    frame = cand.frame if registration is None else registration.transform
+    return transform(trajectory, np.asarray(frame, np.float64))
+
+
+def registration_info(reg: Registration) -> dict[str, Any]:
+    """What an episode record keeps of a refinement."""
+    return {
+        "fitness": round(reg.fitness, 4),
+        "rmse": round(reg.rmse, 5),
+        "initial_fitness": round(reg.initial_fitness, 4),
+        "initial_rmse": round(reg.initial_rmse, 5),
+        "refined": reg.refined,
+        "reason": reg.reason,
+        "icp_ms": round(reg.elapsed_ms, 2),
+        **{k: round(v, 4) for k, v in reg.extras.items()},
+    }
 
 
 class ArtifactPlanners:
-    """The artifact's choice of segment for an episode (computed once, shared by the dme and blind rows)."""
+    """The artifact's choice of segment and retrieval for an episode (computed once, shared by the dme, dme+icp
+    and blind rows)."""
 
-    def __init__(self, artifact: Artifact) -> None:
+    def __init__(self, artifact: Artifact, icp: RegistrationConfig | None = None) -> None:
         self.artifact = artifact
+        self.icp = icp or RegistrationConfig()
         self._choice: dict[str, tuple[Any, float, float]] = {}
+        self._retrieval: dict[str, tuple[int, float]] = {}
 
     def choice(self, sim: SimScene) -> tuple[Any, float, float]:
         ep = sim.episode
@@ -55,21 +78,36 @@ class ArtifactPlanners:
             self._choice = {ep.id: (picked[0][0], picked[0][1], time.perf_counter() - t0)}
         return self._choice[ep.id]
 
-    def dme(self, sim: SimScene) -> Plan:
+    def retrieval(self, sim: SimScene, cand: Any) -> tuple[int, float]:
+        """(library row, score) of the top trajectory for the episode's chosen segment."""
+        ep = sim.episode
+        if ep.id not in self._retrieval:
+            view = sim.observe()
+            origin = np.asarray(view.sensor_origin, np.float64)
+            part_pts, others, origin_part = scene_path.part_frame_inputs(cand, view.points, origin)
+            scores, ids = scene_path.retrieve_numpy(self.artifact, part_pts, ep.text, 1, others, origin_part)
+            self._retrieval = {ep.id: (self.artifact.library.row_of[int(ids[0])], float(scores[0]))}
+        return self._retrieval[ep.id]
+
+    def _dme(self, sim: SimScene, refine: str) -> Plan:
         cand, score, seg_s = self.choice(sim)
         if cand is None:
             return Plan(None, info={"reason": "no candidate"})
-        view = sim.observe()
-        origin = np.asarray(view.sensor_origin, np.float64)
-        part_pts, others, origin_part = scene_path.part_frame_inputs(cand, view.points, origin)
-        scores, ids = scene_path.retrieve_numpy(self.artifact, part_pts, sim.episode.text, 1, others, origin_part)
+        row, top = self.retrieval(sim, cand)
         lib = self.artifact.library
-        row = lib.row_of[int(ids[0])]
         entry = lib.entries[row]
-        traj = part_to_scene(cand, lib.normalized_trajectory(row), view.points)
-        info = {"score": round(float(scores[0]), 5), "demo_id": entry.demo_id, "instruction": entry.instruction}
+        reg = scene_path.refine_frame(self.artifact, row, cand, sim.observe().points, refine, self.icp)
+        traj = part_to_scene(cand, lib.normalized_trajectory(row), reg)  # reg.transform: cand.frame for "none"
+        info: dict[str, Any] = {"score": round(top, 5), "demo_id": entry.demo_id, "instruction": entry.instruction}
         info.update(choice_score=round(score, 5), segment_s=round(seg_s, 3))
+        info["registration"] = registration_info(reg)
         return Plan(traj, np.asarray(cand.indices), info)
+
+    def dme(self, sim: SimScene) -> Plan:
+        return self._dme(sim, "none")
+
+    def dme_icp(self, sim: SimScene) -> Plan:
+        return self._dme(sim, "icp")
 
     def blind(self, sim: SimScene) -> Plan:
         cand, _score, _ = self.choice(sim)
@@ -93,6 +131,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dme sim-eval", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--artifact", default="artifacts/default", help="artifact directory (for the dme and blind rows)")
     p.add_argument("--model-loader", default="", help="module:function loading the artifact's model (tests)")
+    d = RegistrationConfig()
+    p.add_argument("--icp-max-correspondence", type=float, default=d.max_correspondence, help="m (dme+icp)")
+    p.add_argument("--icp-max-translation", type=float, default=d.max_translation, help="m (dme+icp)")
+    p.add_argument("--icp-max-rotation", type=float, default=d.max_rotation_deg, help="degrees (dme+icp)")
+    p.add_argument("--icp-iterations", type=int, default=d.iterations, help="(dme+icp)")
+    p.add_argument(
+        "--icp-estimation", choices=("point_to_plane", "point_to_point", "translation"), default=d.estimation
+    )
     add_run_arguments(p, ROWS)
     return p
 
@@ -101,11 +147,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     objects, names = resolve_run(args, ROWS)
     planners: dict[str, Callable[[SimScene], Plan]] = {"expert": expert_plan}
-    uses_artifact = bool({"dme", "blind"} & set(names))
+    uses_artifact = bool({"dme", "dme+icp", "blind"} & set(names))
+    icp = RegistrationConfig(
+        max_correspondence=args.icp_max_correspondence,
+        max_translation=args.icp_max_translation,
+        max_rotation_deg=args.icp_max_rotation,
+        iterations=args.icp_iterations,
+        estimation=args.icp_estimation,
+    )
     if uses_artifact:
-        ap = ArtifactPlanners(scene_path.load_scene_artifact(args.artifact, args.model_loader))
-        planners.update(dme=ap.dme, blind=ap.blind)
-    meta = {"artifact": args.artifact if uses_artifact else None}
+        ap = ArtifactPlanners(scene_path.load_scene_artifact(args.artifact, args.model_loader), icp)
+        planners.update({"dme": ap.dme, "dme+icp": ap.dme_icp, "blind": ap.blind})
+    meta: dict[str, Any] = {"artifact": args.artifact if uses_artifact else None}
+    if "dme+icp" in names:
+        meta["icp"] = asdict(icp)
     return run_and_report(args, default_builder(), objects, planners, names, meta)
 
 

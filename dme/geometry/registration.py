@@ -13,8 +13,10 @@ library part's points (part frame) with the observed segment (scene frame), star
   ``max_correspondence`` of the library part, ``rmse`` the RMS distance of those inliers (metres);
 * point-to-plane ICP (target normals estimated from the library points) after a voxel down-sampling of both;
 * the start is kept (``refined`` False, ``transform`` = the candidate's frame) when the fit is no better than the
-  start's, or when ICP moved the frame further than ``max_translation`` / ``max_rotation_deg`` (a flat face lets
-  point-to-plane ICP slide along it; a different object's part can pull the frame away from the handle).
+  start's (fitness down by more than ``fitness_tolerance``, or not up while the RMSE is not down), or when ICP
+  moved the frame further than ``max_translation`` / ``max_rotation_deg`` (a flat face lets point-to-plane ICP
+  slide along it; a different object's part can pull the frame away from the handle);
+* :func:`evaluate_part_frame` scores a frame without refining it (``method`` "none").
 
 Run the tests: ``pytest tests/geometry/test_registration.py``.
 """
@@ -39,10 +41,15 @@ class RegistrationConfig:
     max_correspondence: float = 0.02  # inlier distance for ICP and for the fit score
     iterations: int = 30
     normal_radius: float = 0.015  # radius of the target's normal estimate (point-to-plane)
-    estimation: Literal["point_to_plane", "point_to_point"] = "point_to_plane"
+    # point_to_plane / point_to_point: Open3D ICP (6 DoF); translation: point-to-plane with the rotation held at the
+    # start's (the candidate frame's axes come from the body normal and the horizontal; its origin is the weak part)
+    estimation: Literal["point_to_plane", "point_to_point", "translation"] = "point_to_plane"
     max_translation: float = 0.05  # a refinement moving the part origin further is refused
     max_rotation_deg: float = 30.0  # a refinement turning the frame further is refused
     min_points: int = 10  # fewer points in either cloud (after down-sampling): no refinement
+    # the fit is "no better" (start kept) when the fitness falls by more than this, or does not rise while the
+    # inlier RMSE does not fall (ICP trades a few far inliers for a tighter fit)
+    fitness_tolerance: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("max_correspondence", "normal_radius", "max_translation", "max_rotation_deg"):
@@ -52,8 +59,10 @@ class RegistrationConfig:
             raise ValueError(f"RegistrationConfig.voxel must be >= 0, got {self.voxel!r}")
         if self.iterations < 1 or self.min_points < 3:
             raise ValueError("RegistrationConfig: iterations must be >= 1 and min_points >= 3")
-        if self.estimation not in ("point_to_plane", "point_to_point"):
-            raise ValueError(f"RegistrationConfig.estimation: {self.estimation!r} is not point_to_plane|point_to_point")
+        if self.estimation not in ("point_to_plane", "point_to_point", "translation"):
+            raise ValueError(
+                f"RegistrationConfig.estimation: {self.estimation!r} is not point_to_plane|point_to_point|translation"
+            )
 
 
 @dataclass(frozen=True)
@@ -96,6 +105,35 @@ def _frame(init: np.ndarray) -> np.ndarray:
     return T
 
 
+def _translation_icp(
+    source: o3d.geometry.PointCloud, target: o3d.geometry.PointCloud, init: np.ndarray, cfg: RegistrationConfig
+) -> np.ndarray:
+    """Point-to-plane ICP over the translation only (rotation fixed at ``init``'s): per iteration the nearest
+    target point within ``max_correspondence`` (Open3D's KD-tree) and the 3×3 normal equations of
+    Σ ((p + t − q)·n)², a small ridge keeping unconstrained directions (a flat face's in-plane ones) at rest."""
+    tree = o3d.geometry.KDTreeFlann(target)
+    tgt = np.asarray(target.points)
+    nrm = np.asarray(target.normals)
+    src = np.asarray(source.points) @ init[:3, :3].T + init[:3, 3]
+    t = np.zeros(3)
+    for _ in range(cfg.iterations):
+        p = src + t
+        pairs = [(i, tree.search_hybrid_vector_3d(x, cfg.max_correspondence, 1)) for i, x in enumerate(p)]
+        hit = [(i, r[1][0]) for i, r in pairs if r[0] > 0]
+        if len(hit) < cfg.min_points:
+            break
+        si, ti = np.array(hit).T
+        n = nrm[ti]
+        resid = np.einsum("ij,ij->i", p[si] - tgt[ti], n)
+        step = np.linalg.solve(n.T @ n + 1e-4 * len(si) * np.eye(3), -n.T @ resid)
+        t += step
+        if np.linalg.norm(step) < 1e-5:
+            break
+    out = init.copy()
+    out[:3, 3] += t
+    return out
+
+
 def rigid_inverse(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid 4×4 transform."""
     R, t = T[:3, :3], T[:3, 3]
@@ -103,6 +141,26 @@ def rigid_inverse(T: np.ndarray) -> np.ndarray:
     out[:3, :3] = R.T
     out[:3, 3] = -R.T @ t
     return out
+
+
+def evaluate_part_frame(
+    library_points: np.ndarray,
+    observed_points: np.ndarray,
+    frame: np.ndarray,
+    config: RegistrationConfig | None = None,
+) -> Registration:
+    """The fit score of ``frame`` as it is (no ICP): ``method`` "none", ``refined`` False."""
+    cfg = config or RegistrationConfig()
+    t0 = time.perf_counter()
+    T = _frame(frame)
+    target = _cloud(_points("library part points", library_points), cfg.voxel)
+    source = _cloud(_points("observed part points", observed_points), cfg.voxel)
+    f = r = 0.0
+    if len(target.points) and len(source.points):
+        ev = reg.evaluate_registration(source, target, cfg.max_correspondence, rigid_inverse(T))
+        f, r = float(ev.fitness), float(ev.inlier_rmse)
+    ms = (time.perf_counter() - t0) * 1e3
+    return Registration(T, f, r, False, f, r, method="none", reason="not refined", elapsed_ms=ms)
 
 
 def refine_part_frame(
@@ -131,28 +189,33 @@ def refine_part_frame(
         return Registration(
             T0, f0, r0, False, f0, r0, reason="too few points", elapsed_ms=(time.perf_counter() - t0) * 1e3
         )
-    if cfg.estimation == "point_to_plane":
+    if cfg.estimation in ("point_to_plane", "translation"):
         target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=cfg.normal_radius, max_nn=30))
         estimation = reg.TransformationEstimationPointToPlane()
     else:
         estimation = reg.TransformationEstimationPointToPoint()
     start = reg.evaluate_registration(source, target, cfg.max_correspondence, init)
     f0, r0 = float(start.fitness), float(start.inlier_rmse)
-    result = reg.registration_icp(
-        source,
-        target,
-        cfg.max_correspondence,
-        init,
-        estimation,
-        reg.ICPConvergenceCriteria(relative_fitness=1e-6, relative_rmse=1e-6, max_iteration=cfg.iterations),
-    )
-    T1 = rigid_inverse(np.asarray(result.transformation, np.float64))  # part → scene
+    if cfg.estimation == "translation":
+        T_icp = _translation_icp(source, target, init, cfg)
+        result = reg.evaluate_registration(source, target, cfg.max_correspondence, T_icp)
+    else:
+        result = reg.registration_icp(
+            source,
+            target,
+            cfg.max_correspondence,
+            init,
+            estimation,
+            reg.ICPConvergenceCriteria(relative_fitness=1e-6, relative_rmse=1e-6, max_iteration=cfg.iterations),
+        )
+        T_icp = np.asarray(result.transformation, np.float64)
+    T1 = rigid_inverse(T_icp)  # part → scene
     f1, r1 = float(result.fitness), float(result.inlier_rmse)
     step = rigid_inverse(T0) @ T1  # the ICP step, in the part frame
     moved = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
     turned = float(np.degrees(np.arccos(np.clip((np.trace(step[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))))
     reason = ""
-    if f1 < f0 or (f1 == f0 and r1 >= r0):
+    if f1 < f0 - cfg.fitness_tolerance or (f1 <= f0 and r1 >= r0):
         reason = "no better than the start"
     elif moved > cfg.max_translation:
         reason = f"moved {moved:.3f} m > max_translation"

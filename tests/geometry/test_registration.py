@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dme.geometry.registration import RegistrationConfig, refine_part_frame, rigid_inverse
+from dme.geometry.registration import RegistrationConfig, evaluate_part_frame, refine_part_frame, rigid_inverse
 
 
 def _handle(rng: np.random.Generator, n: int = 1500) -> np.ndarray:
@@ -99,3 +99,25 @@ def test_too_few_points_and_bad_input() -> None:
 def test_rigid_inverse() -> None:
     T = _pose((20.0, 30.0, -40.0), (1.0, 2.0, 3.0))
     assert np.allclose(rigid_inverse(T) @ T, np.eye(4))
+
+
+def test_evaluate_scores_the_frame_as_it_is() -> None:
+    lib = _handle(np.random.default_rng(6))
+    truth = _pose((0.0, 10.0, 0.0), (0.2, 0.0, 0.0))
+    good = evaluate_part_frame(lib, _apply(truth, lib), truth)
+    off = evaluate_part_frame(lib, _apply(truth, lib), truth @ _pose((0, 0, 0), (0.0, 0.0, 0.03)))
+    assert good.method == "none" and not good.refined and np.array_equal(good.transform, truth)
+    assert good.fitness == 1.0 and good.rmse < 0.003  # voxel centroids of the two down-samplings differ
+    assert off.rmse > 2 * good.rmse and off.fitness < good.fitness
+
+
+def test_translation_only_recovers_an_offset_and_keeps_the_rotation() -> None:
+    rng = np.random.default_rng(7)
+    lib = _handle(rng)
+    truth = _pose((15.0, 0.0, 30.0), (0.3, 0.1, 0.5))
+    start = truth @ _pose((0.0, 0.0, 0.0), (0.008, -0.006, 0.004))
+    cfg = RegistrationConfig(estimation="translation")
+    reg = refine_part_frame(lib, _apply(truth, _handle(np.random.default_rng(8), 800)), start, cfg)
+    assert reg.refined, reg.reason
+    assert np.linalg.norm(reg.transform[:3, 3] - truth[:3, 3]) < 0.002
+    np.testing.assert_allclose(reg.transform[:3, :3], start[:3, :3], atol=1e-12)

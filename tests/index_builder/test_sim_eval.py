@@ -63,3 +63,19 @@ def test_dme_command_routes_to_the_right_process() -> None:
     assert command_line("evaluate-scenes", ["--out", "x"])[1:4] == ["-m", "index_builder", "evaluate-scenes"]
     assert uses_service(["--url", "http://h:8000", "--out", "x"]) and uses_service(["--url=http://h"])
     assert not uses_service(["--out", "x"])
+
+
+def test_dme_icp_plans_from_the_same_retrieval_with_its_fit(tiny: Path) -> None:
+    import numpy as np
+
+    builder = SceneBuilder(BuildConfig(camera=DepthCameraConfig(width=640, height=360)), cache=CACHE)
+    sim = SimScene(builder, draw_episode(builder, "short_cabinet", 0, 0))
+    planners = ArtifactPlanners(load_artifact(tiny, load_linear_model))
+    plain, icp = planners.dme(sim), planners.dme_icp(sim)
+    assert plain.trajectory is not None and icp.trajectory is not None
+    assert plain.info["demo_id"] == icp.info["demo_id"]  # one retrieval, two frames
+    a, b = plain.info["registration"], icp.info["registration"]
+    assert not a["refined"] and a["fitness"] == a["initial_fitness"]  # none: the candidate's frame, scored
+    assert 0.0 <= b["fitness"] <= 1.0 and b["initial_fitness"] == a["fitness"]
+    same = np.allclose(plain.trajectory.positions, icp.trajectory.positions)
+    assert same != b["refined"]  # the icp row's waypoints moved exactly when the frame was refined
