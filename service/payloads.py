@@ -117,6 +117,7 @@ class CloudRequest:
     T_world_sensor: np.ndarray | None = None  # scene route: (4,4)
     up: np.ndarray | None = None  # scene route: (3,)
     decode: str = "argmax"  # argmax | mbr (service.decoding)
+    refine: str | None = None  # scene route: none | icp (service.execution); None: the server's DME_REFINE
 
 
 def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
@@ -201,8 +202,19 @@ def check_ignored_query(q: Any, cap: int, scene: bool) -> None:
         parse_k(q.get("k"), cap)
     if q.get("decode") is not None:
         parse_decode(q.get("decode"))
+    if scene and q.get("refine") is not None:
+        parse_refine(q.get("refine"))
     if scene and q.get("frame_convention") not in (None, "z_up", "optical"):
         raise RequestError(422, f"frame_convention: {q.get('frame_convention')!r} is unknown; use z_up or optical")
+
+
+def parse_refine(value: Any) -> str | None:
+    """The scene route's ``refine`` (None: not asked, the server's default applies)."""
+    if value is None:
+        return None
+    if value not in ("none", "icp"):
+        raise RequestError(422, f"refine: {value!r} is unknown; use none or icp (ICP of the library part)")
+    return str(value)
 
 
 def parse_decode(value: Any) -> str:
@@ -331,6 +343,7 @@ async def parse_cloud_request(
         rows=rows,
         frame_id=parse_frame_id(get("frame_id")),
         decode=parse_decode(get("decode")),
+        refine=parse_refine(get("refine")) if scene else None,
         frame_convention=convention,
         T_world_sensor=None if T_ws is None else parse_frame(T_ws, "T_world_sensor"),
         up=None if up is None else _numbers(up, 3, "up"),

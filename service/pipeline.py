@@ -303,13 +303,15 @@ async def infer_scene(
     decode: str = "argmax",
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
     alternatives: int = 0,
+    refine: str = "none",
     segmentation_threads: int = 1,
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
     ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores);
-    ``segmentation_threads``: Open3D's threads per segmentation (``DME_SEGMENTATION_WORKERS``)."""
-    from service import segmenter
+    ``segmentation_threads``: Open3D's threads per segmentation (``DME_SEGMENTATION_WORKERS``).
+    ``refine``: pose refinement of each hit's frame, and its executor fields (:mod:`service.execution`)."""
+    from service import execution, segmenter
 
     loop = asyncio.get_running_loop()
     sensor = sensor or SensorFrame()
@@ -346,13 +348,15 @@ async def infer_scene(
         )  # fmt: skip
         timer.add(step_timer)
         frame_out = sensor.frame_out(cand.frame)
+        hits = await decoded_hits(artifact, scores, ids, k, frame_out, speed, decode, mbr_temperature, executor)
+        regs = await loop.run_in_executor(executor, execution.registrations, artifact, hits, cand, points, refine)
+        execution.annotate(artifact, hits, regs, sensor, hit_cache(artifact, speed))
+        timer.lap("refine")
         steps.append(
             {
                 "instruction": instruction,
                 "segment": segment_record(cand.indices, request_points, frame_out, score, rows),
-                "trajectories": await decoded_hits(
-                    artifact, scores, ids, k, frame_out, speed, decode, mbr_temperature, executor
-                ),
+                "trajectories": hits,
                 "confidence": confidence(scores),
                 "transform": frame_out.tolist(),
             }
@@ -365,6 +369,7 @@ async def infer_scene(
         "frame": sensor.describe(),
         "frame_id": sensor.frame_id,
         "decode": decode,
+        "refine": refine,
         "artifact_version": artifact.version,
         "timings_ms": timer.total(),
     }

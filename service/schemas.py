@@ -21,6 +21,18 @@ class SourceOut(BaseModel):
     instruction: str | None
 
 
+class FitOut(BaseModel):
+    """How well the hit's library part fits the observed segment at ``transform`` (service.execution)."""
+
+    method: Literal["none", "icp"]
+    fitness: float | None  # fraction of segment points within the inlier distance of the library part
+    rmse: float | None  # m, of those inliers
+    refined: bool  # icp moved the frame (False: the candidate's frame was kept)
+    initial_fitness: float | None
+    initial_rmse: float | None
+    reason: str | None = None  # why the frame was not refined
+
+
 class TrajectoryHit(BaseModel):
     id: int
     score: float
@@ -29,6 +41,11 @@ class TrajectoryHit(BaseModel):
     waypoints_part: list[WaypointOut]
     waypoints_scene: list[WaypointOut]
     risk: float | None = None  # decode=mbr: expected DTW-MT under the consensus weights
+    # scene route only: the 4×4 (row-major) that mapped waypoints_part to waypoints_scene, its fit, and the unit
+    # approach direction in the request's frame (tool x axis at the first closing waypoint)
+    transform: list[list[float]] | None = None
+    fit: FitOut | None = None
+    approach: list[float] | None = None
 
 
 class Confidence(BaseModel):
@@ -88,6 +105,7 @@ class SceneInferenceOut(BaseModel):
     frame: FrameOut
     frame_id: str | None = None
     decode: str = "argmax"
+    refine: str = "none"
     artifact_version: str
     timings_ms: dict[str, float]
 

@@ -18,6 +18,7 @@ from dme_client.errors import (
     InternalServerError,
     NotFoundError,
     PayloadTooLargeError,
+    PoorFitError,
     RequestTimeoutError,
     ServiceUnavailableError,
     TooManyRequestsError,
@@ -27,6 +28,7 @@ from dme_client.errors import (
 )
 from dme_client.models import (
     Confidence,
+    Fit,
     IndexInfo,
     LibraryTrajectory,
     PartResult,
@@ -48,6 +50,7 @@ __all__ = [
     "DMEError",
     "DMEServerError",
     "DMETimeoutError",
+    "Fit",
     "ForbiddenError",
     "GatewayTimeoutError",
     "IndexInfo",
@@ -56,6 +59,7 @@ __all__ = [
     "NotFoundError",
     "PartResult",
     "PayloadTooLargeError",
+    "PoorFitError",
     "ReloadResult",
     "RequestTimeoutError",
     "SceneResult",

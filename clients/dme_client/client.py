@@ -29,7 +29,7 @@ from typing import Any
 import httpx
 import numpy as np
 
-from dme_client.errors import DMEConnectionError, DMETimeoutError, error_for
+from dme_client.errors import DMEConnectionError, DMETimeoutError, PoorFitError, error_for
 from dme_client.models import IndexInfo, LibraryTrajectory, PartResult, ReloadResult, SceneResult
 
 Cloud = np.ndarray | str | Path | bytes
@@ -233,12 +233,27 @@ class _Base:
         sensor_origin: Sequence[float] | None,
         format: str | None,
         sensor: SensorOptions | None = None,
+        refine: str | None = None,
     ) -> _Req:
         body, ctype = encode_cloud(cloud, format)
         steps = None if isinstance(instruction, str) else list(instruction)
         single = instruction if isinstance(instruction, str) else None
         params = _params(single, steps, k, None, sensor_origin) + (sensor.params() if sensor else [])
+        if refine is not None:
+            params.append(("refine", refine))
         return _Req("POST", "/v1/infer", params, body, None, {"Content-Type": ctype})
+
+    @staticmethod
+    def _check_fit(result: SceneResult, min_fitness: float | None) -> SceneResult:
+        """``result``, unless a step's best trajectory fits worse than ``min_fitness`` (:class:`PoorFitError`)."""
+        if min_fitness is None:
+            return result
+        for n, step in enumerate(result.steps):
+            fit = step.best.fit if step.trajectories else None
+            fitness = None if fit is None else fit.fitness
+            if fitness is None or fitness < min_fitness:
+                raise PoorFitError(n, step.instruction, fitness, min_fitness, result)
+        return result
 
     @staticmethod
     def _trajectory(trajectory_id: int) -> _Req:
@@ -308,9 +323,14 @@ class DMEClient(_Base):
         sensor_origin: Sequence[float] | None = None,
         format: str | None = None,
         sensor: SensorOptions | None = None,
+        refine: str | None = None,
+        min_fitness: float | None = None,
     ) -> SceneResult:
-        """Segment the scene and retrieve trajectories; a list of instructions is a manual (one step each)."""
-        return SceneResult.from_json(self._send(self._infer(scene, instruction, k, sensor_origin, format, sensor)))
+        """Segment the scene and retrieve trajectories; a list of instructions is a manual (one step each).
+        ``refine``: "icp" or "none" (default: the server's); ``min_fitness``: raise :class:`PoorFitError` when a
+        step's best trajectory fits the observed part worse (its ``fit.fitness``, 0..1) instead of returning it."""
+        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine)
+        return self._check_fit(SceneResult.from_json(self._send(req)), min_fitness)
 
     def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
         return LibraryTrajectory.from_json(self._send(self._trajectory(trajectory_id)))
@@ -392,10 +412,11 @@ class AsyncDMEClient(_Base):
         sensor_origin: Sequence[float] | None = None,
         format: str | None = None,
         sensor: SensorOptions | None = None,
+        refine: str | None = None,
+        min_fitness: float | None = None,
     ) -> SceneResult:
-        return SceneResult.from_json(
-            await self._send(self._infer(scene, instruction, k, sensor_origin, format, sensor))
-        )
+        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine)
+        return self._check_fit(SceneResult.from_json(await self._send(req)), min_fitness)
 
     async def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
         return LibraryTrajectory.from_json(await self._send(self._trajectory(trajectory_id)))

@@ -83,6 +83,22 @@ class GatewayTimeoutError(DMEServerError):
     """504: a proxy in front of the service timed out waiting for it."""
 
 
+class PoorFitError(DMEError):
+    """The client refused an answer (``min_fitness``): a step's best trajectory fits the observed part too poorly
+    (``fitness`` below ``min_fitness``, or unknown) to execute; ``result`` is the whole answer, for inspection."""
+
+    def __init__(self, step: int, instruction: str, fitness: float | None, min_fitness: float, result: object) -> None:
+        told = "unknown (the server reports no fit)" if fitness is None else f"{fitness:.3f}"
+        super().__init__(
+            f"poor fit: step {step} ({instruction!r}): fitness {told} < min_fitness {min_fitness}; "
+            "do not execute (re-observe the part, or ask with refine='icp')"
+        )
+        self.step = step
+        self.fitness = fitness
+        self.min_fitness = min_fitness
+        self.result = result
+
+
 BY_STATUS: dict[int, type[DMEServerError]] = {
     400: BadRequestError,
     401: UnauthorizedError,

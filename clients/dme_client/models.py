@@ -39,6 +39,23 @@ class Source:
 
 
 @dataclass(frozen=True)
+class Fit:
+    """How well the retrieved demo's library part fits the observed segment at the hit's ``transform``."""
+
+    method: str  # "none" (the segment's frame, scored) or "icp" (refined by ICP)
+    fitness: float | None  # fraction of segment points near the library part (None: the server cannot tell)
+    rmse: float | None  # m, of those points
+    refined: bool
+    initial_fitness: float | None = None
+    initial_rmse: float | None = None
+    reason: str | None = None
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Fit:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
+
+
+@dataclass(frozen=True)
 class TrajectoryHit:
     id: int
     score: float
@@ -46,6 +63,10 @@ class TrajectoryHit:
     source: Source
     waypoints_part: Waypoints
     waypoints_scene: Waypoints
+    # scene answers: the 4×4 that mapped waypoints_part to waypoints_scene, its fit, the unit approach direction
+    transform: np.ndarray | None = None
+    fit: Fit | None = None
+    approach: np.ndarray | None = None
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> TrajectoryHit:
@@ -56,6 +77,9 @@ class TrajectoryHit:
             Source(**d["source"]),
             Waypoints.from_json(d["waypoints_part"]),
             Waypoints.from_json(d["waypoints_scene"]),
+            None if d.get("transform") is None else np.asarray(d["transform"], np.float64),
+            None if d.get("fit") is None else Fit.from_json(d["fit"]),
+            None if d.get("approach") is None else np.asarray(d["approach"], np.float64),
         )
 
 
@@ -137,6 +161,7 @@ class SceneResult:
     timings_ms: dict[str, float]
     frame_id: str | None = None  # the request's, echoed; every pose and box is in the request's frame
     frame_convention: str = "z_up"
+    refine: str = "none"  # the pose refinement the server applied
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> SceneResult:
@@ -147,6 +172,7 @@ class SceneResult:
             dict(d["timings_ms"]),
             d.get("frame_id"),
             frame.get("convention", "z_up"),
+            d.get("refine", "none"),
         )
 
 

@@ -35,6 +35,12 @@ _ALTERNATIVES = {
     "description": "scene route, any body: list that many runner-up segments per step (`candidates`: boxes, scores)",
 }  # fmt: skip
 
+_REFINE = {
+    "type": "string", "enum": ["none", "icp"],
+    "description": "pose refinement per trajectory: icp registers its library part to the segment (default: the "
+    "server's DME_REFINE); each trajectory reports transform, fit and approach either way",
+}  # fmt: skip
+
 _BINARY_INSTRUCTION = (
     "with a binary body: required (on the scene route, or repeated `step`); ignored with a JSON body, "
     "which carries its own"
@@ -67,6 +73,7 @@ def _body(scene: bool) -> dict[str, Any]:
         }
         props["T_world_sensor"] = {**_MATRIX, "description": "sensor pose in a z-up world (4×4); not with up"}
         props["up"] = {**_VEC3, "description": "the up direction in the sensor frame; not with T_world_sensor"}
+        props["refine"] = _REFINE
     else:
         props["frame"] = {**_MATRIX, "description": "T_scene_part (4×4); default identity"}
     body: dict[str, Any] = {"type": "object", "properties": props, "required": ["points"]}
@@ -88,6 +95,7 @@ def _body(scene: bool) -> dict[str, Any]:
     if scene:
         q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
         q.append(("alternatives", _ALTERNATIVES))
+        q.append(("refine", _REFINE))
         q += [
             ("frame_convention", {"type": "string", "enum": list(CONVENTIONS)}),
             ("T_world_sensor", {"type": "string", "description": "16 comma-separated numbers, row-major"}),
@@ -203,6 +211,7 @@ async def infer_scene_route(request: Request) -> Response:
             req.decode,
             s.mbr_temperature,
             alternatives,
+            refine=req.refine or s.refine,
             segmentation_threads=s.segmentation_workers,
         )
     finally:
