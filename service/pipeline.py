@@ -328,15 +328,16 @@ async def infer_scene(
         raise NoCandidateError(
             "no part-sized segment found in the scene; send a cloud of the appliance (metres, sensor frame)"
         )
-    choices = await loop.run_in_executor(
-        seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions)
-    )
     runners_up = None
-    if alternatives > 0:
-        runners_up = await loop.run_in_executor(
-            seg_executor, segmenter.alternatives, artifact, candidates, points, origin, list(instructions),
-            [c for c, _ in choices], alternatives,
+    if alternatives > 0:  # the same choice, plus the runners-up of the same ranking pass
+        choices, runners_up = await loop.run_in_executor(
+            seg_executor, segmenter.choose_with_alternatives, artifact, candidates, points, origin,
+            list(instructions), alternatives,
         )  # fmt: skip
+    else:
+        choices = await loop.run_in_executor(
+            seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions)
+        )
     timer.lap("ranking")
     steps = []
     for n, (instruction, (cand, score)) in enumerate(zip(instructions, choices, strict=True)):

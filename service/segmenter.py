@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from dme.language import tokenize
 from index_builder import scene_path
 
 
@@ -28,21 +29,22 @@ def choose(
 part_frame_inputs = scene_path.part_frame_inputs
 
 
-def alternatives(
-    artifact: Any, cands: list[Any], points: np.ndarray, origin: np.ndarray, instructions: list[str],
-    chosen: list[Any], top: int,
-) -> list[list[tuple[Any, float]]]:  # fmt: skip
-    """Per step, the ``top`` best-ranked candidates other than the chosen one, with scores on the chosen one's
-    scale (ψ⁺ / Σψ⁺ over the step's candidates). A second ranking pass: only computed when a request asks."""
-    from dme.language import tokenize
-    from dme.segmentation.scoring import rank_candidates
+def choose_with_alternatives(
+    artifact: Any, cands: list[Any], points: np.ndarray, origin: np.ndarray, instructions: list[str], top: int
+) -> tuple[list[tuple[Any, float]], list[list[tuple[Any, float]]]]:
+    """:func:`choose`'s answer and, per step, the ``top`` best other candidates with their scores, all from one
+    ranking pass (:func:`dme.segmentation.scoring.step_probabilities`, which :func:`choose` picks from too)."""
+    from dme.segmentation.scoring import step_probabilities
 
     if artifact.segments is None:
-        raise scene_path.NoSegmentDatabaseError("the artifact has no segment database")
-    out = []
-    for instruction, pick in zip(instructions, chosen, strict=True):
-        ranked = rank_candidates(points, cands, tokenize(instruction), artifact.segments, origin)
-        total = sum(max(s, 0.0) for _, s in ranked)
-        others = [(cands[i], max(s, 0.0) / total if total > 0 else 1.0 / len(ranked)) for i, s in ranked]
-        out.append([(c, s) for c, s in others if c is not pick][:top])
-    return out
+        scene_path.choose(artifact, cands, points, origin, instructions)  # raises NoSegmentDatabaseError
+    tokens = [tokenize(t) for t in instructions]
+    p = step_probabilities(points, cands, tokens, artifact.segments, origin)
+    choices, runners_up = [], []
+    for row in p:
+        best = int(np.argmax(row))
+        choices.append((cands[best], float(row[best])))
+        runners_up.append(
+            [(cands[j], float(row[j])) for j in np.argsort(-row, kind="stable").tolist() if j != best][:top]
+        )
+    return choices, runners_up
