@@ -18,7 +18,7 @@ one :class:`~dme.data.types.Pair` per instruction, all on the same part, so the 
 phrasing while the trajectory library holds each trajectory once. All objects are in fold 1 (a library is served,
 not cross-validated).
 
-Run the tests: ``pytest tests/data/test_user_library.py``.
+Run the tests: ``pytest tests/data/test_user_library_format.py``.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The user-library format: the hand-written fixture loads as a dataset; broken directories are refused with
 errors that name the file, the line and the field (docs/library-format.md).
 
-    pytest tests/data/test_user_library.py
+    pytest tests/data/test_user_library_format.py
 """
 
 from __future__ import annotations
