@@ -8,6 +8,7 @@ FastAPI's per-request dependency solving cost more CPU than the checks themselve
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 from fastapi import APIRouter, Request
@@ -139,6 +140,30 @@ _ERRORS: dict[int | str, dict[str, Any]] = {
 }
 
 
+Answer = Callable[[Runtime, Artifact, Timer], Awaitable[dict[str, Any]]]
+
+
+async def _serve(request: Request, scene: bool, answer: Answer) -> Response:
+    """What both inference routes do around their pipeline: admission (:func:`_begin`), the in-flight counts while
+    ``answer(runtime, artifact, timer)`` parses the body and runs the pipeline, the admission model's and the
+    stages' metrics, the JSON response."""
+    runtime, art = _begin(request, scene=scene)
+    timer = Timer()
+    ahead = runtime.admitted_behind(scene=scene)
+    runtime.in_flight += 1
+    if scene:
+        runtime.scene_in_flight += 1
+    try:
+        doc = await answer(runtime, art, timer)
+    finally:
+        runtime.in_flight -= 1
+        if scene:
+            runtime.scene_in_flight -= 1
+    runtime.observe_service(scene, ahead, timer.t0, timer.ms.get("parse", 0.0))
+    runtime.metrics.observe_stages(doc["timings_ms"])
+    return Response(dumps(doc), media_type="application/json")
+
+
 @router.post(
     "/infer/part",
     operation_id="infer_part",
@@ -147,15 +172,11 @@ _ERRORS: dict[int | str, dict[str, Any]] = {
     openapi_extra=_body(scene=False),
 )
 async def infer_part_route(request: Request) -> Response:
-    runtime, art = _begin(request, scene=False)
-    s = runtime.settings
-    timer = Timer()
-    ahead = runtime.admitted_behind(scene=False)
-    runtime.in_flight += 1
-    try:
+    async def answer(runtime: Runtime, art: Artifact, timer: Timer) -> dict[str, Any]:
+        s = runtime.settings
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
         timer.lap("parse")
-        doc = await infer_part(
+        return await infer_part(
             art,
             runtime.batcher,
             runtime.cpu_executor,
@@ -170,11 +191,8 @@ async def infer_part_route(request: Request) -> Response:
             decode=req.decode,
             mbr_temperature=s.mbr_temperature,
         )
-    finally:
-        runtime.in_flight -= 1
-    runtime.observe_service(False, ahead, timer.t0, timer.ms.get("parse", 0.0))
-    runtime.metrics.observe_stages(doc["timings_ms"])
-    return Response(dumps(doc), media_type="application/json")
+
+    return await _serve(request, False, answer)
 
 
 @router.post(
@@ -185,17 +203,12 @@ async def infer_part_route(request: Request) -> Response:
     openapi_extra=_body(scene=True),
 )
 async def infer_scene_route(request: Request) -> Response:
-    runtime, art = _begin(request, scene=True)
-    s = runtime.settings
-    timer = Timer()
-    ahead = runtime.admitted_behind(scene=True)
-    runtime.in_flight += 1
-    runtime.scene_in_flight += 1
-    try:
+    async def answer(runtime: Runtime, art: Artifact, timer: Timer) -> dict[str, Any]:
+        s = runtime.settings
         alternatives = _alternatives(request)
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
         timer.lap("parse")
-        doc = await infer_scene(
+        return await infer_scene(
             art,
             runtime.batcher,
             runtime.cpu_executor,
@@ -214,9 +227,5 @@ async def infer_scene_route(request: Request) -> Response:
             refine=req.refine or s.refine,
             segmentation_threads=s.segmentation_workers,
         )
-    finally:
-        runtime.in_flight -= 1
-        runtime.scene_in_flight -= 1
-    runtime.observe_service(True, ahead, timer.t0, timer.ms.get("parse", 0.0))
-    runtime.metrics.observe_stages(doc["timings_ms"])
-    return Response(dumps(doc), media_type="application/json")
+
+    return await _serve(request, True, answer)
