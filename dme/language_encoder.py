@@ -52,6 +52,12 @@ _model: Any = None
 _cache: dict[str, np.ndarray] = {}
 
 
+def encoder_id(language: str) -> str | None:
+    """The encoder's id where a representation of ``language`` (bow | minilm | both) uses it, else None: recorded
+    in what is saved with it (checkpoints, segment databases) and checked on loading."""
+    return None if language == "bow" else ENCODER_ID
+
+
 class EncoderUnavailableError(RuntimeError):
     """The sentence encoder is not installed as pinned (or its weights do not match)."""
 

@@ -135,3 +135,10 @@ def test_concurrent_calls_match_sequential_ones() -> None:
         got = list(pool.map(lambda t: le.embed_texts(t, cache=False), texts))
     for t, z in zip(texts, got, strict=True):
         np.testing.assert_allclose(z, le.embed_texts(t, cache=False), atol=1e-5)
+
+
+def test_encoder_id_of_a_language() -> None:
+    from dme.language_encoder import ENCODER_ID, encoder_id
+
+    assert encoder_id("bow") is None
+    assert encoder_id("minilm") == encoder_id("both") == ENCODER_ID

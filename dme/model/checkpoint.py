@@ -44,6 +44,7 @@ from safetensors.torch import load_file, save_file
 from dme.data.dataset import Dataset
 from dme.data.types import Pair, Scene, Trajectory
 from dme.language import Vocabulary
+from dme.language_encoder import encoder_id
 from dme.model.config import RunConfig
 from dme.model.inputs import Normalization, language_dim, language_inputs, raw_pc_feature, scene_context
 from dme.model.network import DMENetwork, parameter_count
@@ -144,14 +145,6 @@ def _versions() -> dict[str, str]:
     }
 
 
-def _encoder_id(language: str) -> str | None:
-    if language == "bow":
-        return None
-    from dme.language_encoder import ENCODER_ID
-
-    return ENCODER_ID
-
-
 def save_checkpoint(
     directory: str | Path,
     trained: TrainedModel,
@@ -180,7 +173,7 @@ def save_checkpoint(
         "train_seconds": trained.seconds,
         "versions": _versions(),
         "language": trained.config.model.language,
-        "language_encoder": _encoder_id(trained.config.model.language),
+        "language_encoder": encoder_id(trained.config.model.language),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     (out / "meta.json").write_text(json.dumps(meta, indent=1, default=float) + "\n")
@@ -336,7 +329,7 @@ def load_checkpoint(directory: str | Path, precision: str = "fp32") -> LoadedMod
             f"{path}: vocab.json has {len(vocab)} words, so model.language={language} means a language input of "
             f"{want}, but config says lang_dim {config.model.lang_dim}"
         )
-    encoder = _encoder_id(language)
+    encoder = encoder_id(language)
     if meta.get("language_encoder") != encoder:
         raise ValueError(
             f"{path}: trained with language encoder {meta.get('language_encoder')!r}, this code has {encoder!r} "

@@ -50,12 +50,3 @@ def instruction_embeddings(
     if len(texts) != len(token_lists):
         raise ValueError(f"segment database: {len(texts)} texts for {len(token_lists)} instructions")
     return embed_texts(texts) if texts else np.zeros((0, DIM), np.float32)
-
-
-def encoder_id(language: str) -> str | None:
-    """The sentence encoder's id when ``language`` uses it, else None (recorded in a saved database)."""
-    if language == "bow":
-        return None
-    from dme.language_encoder import ENCODER_ID
-
-    return ENCODER_ID

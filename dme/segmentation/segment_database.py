@@ -23,9 +23,10 @@ import numpy as np
 from scipy import sparse
 
 from dme.language import Vocabulary
+from dme.language_encoder import encoder_id
 from dme.segmentation.candidates import SegmentationConfig, segmentation_config_from_dict
 from dme.segmentation.grid_features import GRID_DIM, segment_grid, sparse_grids
-from dme.segmentation.instruction_features import encoder_id, idf_of, instruction_embeddings, tfidf_matrix
+from dme.segmentation.instruction_features import idf_of, instruction_embeddings, tfidf_matrix
 from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scene_features import N_FEATURES, sigmoid
 from dme.segmentation.size import extents_of
