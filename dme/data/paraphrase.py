@@ -1,15 +1,16 @@
 """Deterministic, seeded rewordings of an instruction by kind: the paraphrase robustness test set (issue 15).
 
     from dme.data.paraphrase import KINDS, reword
-    reword("Open the top drawer.", "synonym")                  # 'open the top draw'
-    reword("open the top drawer", "politeness", seed=3)       # e.g. 'could you please open the top drawer'
-    reword("open the top drawer", "unseen_word", vocabulary=vocab.words)   # a word outside ``vocab``
+    reword("Open the top drawer.", "synonym")                  # 'pull open the top draw'
+    reword("open the top drawer", "politeness", seed=3)       # 'please open the top drawer'
+    reword("open the top drawer", "unseen_word", vocabulary=vocab.words)   # 'open the top tray' (not in vocab)
 
 Kinds (:data:`KINDS`):
 
 * ``synonym`` — every word with an entry in :data:`SYNONYMS` is replaced by one of its synonyms (faucet/tap,
   drawer/draw, knob/dial, push/press, pull/yank, turn/rotate/twist, cabinet/cupboard, window/sash, ...); the
-  imperative verb (first word, or after "to" / "and") may become a two-word verb ("open" → "pull open");
+  imperative verb (the first word after any request preamble such as "could you", or a word after "to" / "and")
+  may become a two-word verb ("open" → "pull open"); "turn on" / "switch off" keep their verb;
 * ``word_order`` — the same words in another order: a trailing phrase ("to open it", "until it clicks", "to the
   right") moved to the front, a particle moved across the object ("pull out the drawer" ↔ "pull the drawer out"),
   or the object phrase fronted ("the top drawer open"); the bag of words is unchanged;
@@ -21,7 +22,8 @@ Kinds (:data:`KINDS`):
   vocabulary of the artifact or fold), from :data:`UNSEEN`.
 
 Spatial, ordinal and direction words (:data:`PROTECTED`: "left", "top", "second", "clockwise", "off", ...) are
-never replaced or misspelt, and no rewording adds one. Every kind works on the tokens of
+never replaced or misspelt, and no rewording adds one — except that ``synonym`` may reword the verbs "open" and
+"shut" ("pull open", "close"). Every kind works on the tokens of
 :func:`dme.language.tokenize` (lower case, no punctuation) and returns them joined by spaces — the string the
 sentence encoder and the bag of words see anyway. A rewording is a function of (text, kind, seed, vocabulary)
 only: the same in every process. When a kind finds nothing to change (no word with a synonym), the text comes

@@ -77,19 +77,15 @@ def test_seeds_give_different_rewordings() -> None:
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_spatial_and_direction_words_preserved(kind: str) -> None:
+    verbs = {"open", "shut"} if kind == "synonym" else set()  # synonym may say "pull open" / "close"
     for seed in range(4):
-        for text in INSTRUCTIONS:
+        for text in (*INSTRUCTIONS, "shut the drawer in the middle"):
             out = reword(text, kind, seed=seed, vocabulary=VOCAB)
-            before = Counter(w for w in tokenize(text) if w in PROTECTED)
-            after = Counter(w for w in out.split() if w in PROTECTED)
-            if kind == "synonym":  # the verb "open" may become "pull open": one more "open", no spatial word lost
-                after -= Counter(w for w in out.split() if w == "open") - Counter(
-                    w for w in tokenize(text) if w == "open"
-                )
-            assert after == before, (kind, text, out)
-            assert [w for w in out.split() if w in SPATIAL_WORDS] == [
-                w for w in tokenize(text) if w in SPATIAL_WORDS
-            ] or kind == "word_order", (kind, text, out)
+            before = Counter(w for w in tokenize(text) if w in PROTECTED - verbs)
+            assert Counter(w for w in out.split() if w in PROTECTED - verbs) == before, (kind, text, out)
+            spatial = [w for w in out.split() if w in SPATIAL_WORDS]
+            want = [w for w in tokenize(text) if w in SPATIAL_WORDS]
+            assert (sorted(spatial) == sorted(want)) if kind == "word_order" else (spatial == want), (kind, out)
 
 
 def test_word_order_is_a_permutation() -> None:
