@@ -6,7 +6,7 @@ Layout (every file listed with its size and sha256 in ``manifest.json``, written
     library.npz/json   the trajectory library (index_builder.library)
     index.faiss        the FAISS index (faiss.write_index)
     model/             a copy of the DME checkpoint directory
-    segments.npz       the training-segment database for segment ranking (dme.segmentation.ranking)
+    segments.npz       the training-segment database for segment ranking (dme.segmentation.segment_database)
   dtw_mt.npy         optional: DTW-MT between every two library trajectories (row order), for decode=mbr
 
 Publishing (:func:`publish`) writes into a temporary directory beside the target, fsyncs every file and

@@ -59,7 +59,8 @@ def test_table_has_one_row_per_kind_with_drops() -> None:
 
 
 def test_memoised_grid_similarities_are_the_same_values_and_follow_new_grids() -> None:
-    from dme.segmentation.ranking import SegmentDatabase, segment_grid, sparse_grids
+    from dme.segmentation.grid_features import segment_grid, sparse_grids
+    from dme.segmentation.segment_database import SegmentDatabase
 
     rng = np.random.default_rng(0)
     clouds = [rng.normal(0, 0.02 + 0.01 * k, (300, 3)) for k in range(4)]
