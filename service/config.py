@@ -21,7 +21,7 @@
 | ``DME_BATCH_MAX_SIZE`` / ``DME_BATCH_MAX_DELAY_MS`` | 64 / 2.0 | micro-batching: max batch, max wait (ms) |
 | ``DME_MAX_QUEUE`` | 2 × batch max size | inference requests in flight per worker; more → 429 + ``Retry-After`` |
 | ``DME_MAX_SCENE_QUEUE`` | 4 × segmentation workers | of those, scene requests (segmentation: the slow step) |
-| ``DME_MAX_WAIT_MS`` | 50 | also 429 when the estimated wait in the queue exceeds it (service.admission); 0 = off |
+| ``DME_MAX_WAIT_MS`` | 25 | also 429 when the estimated wait in the queue exceeds it (service.admission); 0 = off |
 | ``DME_RETRY_AFTER_S`` | 1 | the ``Retry-After`` of a shed request (seconds) |
 | ``DME_WAYPOINT_SPEED_M_S`` | 0.1 | waypoint timing (``time_from_start``): translation speed, m/s |
 | ``DME_WAYPOINT_ANGULAR_SPEED_RAD_S`` | 0.5 | waypoint timing: rotation speed, rad/s |
@@ -77,7 +77,7 @@ class Settings(BaseSettings):
     batch_max_delay_ms: float = Field(2.0, ge=0.0)
     max_queue: int | None = Field(None, ge=1)  # default 2 × batch_max_size (see queue_limits)
     max_scene_queue: int | None = Field(None, ge=1)  # default 4 × segmentation_workers
-    max_wait_ms: float = Field(50.0, ge=0.0)  # service.admission: estimated-wait budget; 0 = caps only
+    max_wait_ms: float = Field(25.0, ge=0.0)  # service.admission: estimated-wait budget; 0 = caps only
     retry_after_s: int = Field(1, ge=1)
     waypoint_speed_m_s: float = Field(0.1, gt=0.0)  # service.frames.time_from_start
     waypoint_angular_speed_rad_s: float = Field(0.5, gt=0.0)

@@ -97,7 +97,7 @@ def test_runtime_takes_its_policy_from_the_settings() -> None:
         rt.in_flight, rt.scene_in_flight = 2, 1
         assert rt.admitted_behind(True) == pytest.approx(1 / 3)
         assert rt.admitted_behind(False) == 2.0
-        assert Settings().max_wait_ms == 50.0
+        assert Settings().max_wait_ms == 25.0
     finally:
         for ex in (rt.compute_executor, rt.cpu_executor, rt.loader_executor):
             ex.shutdown(wait=False)
