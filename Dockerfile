@@ -3,8 +3,8 @@
 #   docker build -t dme-service . && docker run -p 8000:8000 dme-service
 # The CPU torch wheel is taken from .cache/docker-wheels/ in the build context when present (docker_smoke.sh puts
 # it there: pip inside `docker build` would otherwise fetch the multi-GB CUDA build from PyPI); without it the
-# PyTorch CPU index is tried. artifacts/default (and runs/default-checkpoint) are used when present in the
-# context, else built here by scripts/serve_default.sh --build-only (trains on the synthetic data: minutes).
+# PyTorch CPU index is tried. artifacts/default is used when present in the context, else built here by
+# scripts/serve_default.sh --build-only from the shipped checkpoint dme/weights/default (no training).
 ARG BASE=python:3.11-slim
 FROM ${BASE}
 
@@ -42,13 +42,10 @@ RUN pip install -q --no-deps . ./clients
 COPY scripts ./scripts
 # optional context paths (the bracket patterns match nothing when they are absent; pyproject.toml keeps COPY valid)
 COPY pyproject.toml artifact[s] /tmp/ctx-artifacts/
-COPY pyproject.toml run[s] /tmp/ctx-runs/
-RUN set -e; mkdir -p artifacts runs; \
+RUN set -e; mkdir -p artifacts; \
     if [ -d /tmp/ctx-artifacts/default ]; then mv /tmp/ctx-artifacts/default artifacts/default; fi; \
-    if [ -d /tmp/ctx-runs/default-checkpoint ]; then mv /tmp/ctx-runs/default-checkpoint runs/default-checkpoint; fi; \
-    rm -rf /tmp/ctx-artifacts /tmp/ctx-runs; \
+    rm -rf /tmp/ctx-artifacts; \
     bash scripts/serve_default.sh --build-only; \
-    rm -rf runs; \
     useradd --system --uid 10001 --no-create-home --home-dir /app dme; \
     chmod -R a+rX,go-w /app/artifacts  # root-owned: the service user can read, never write, the artifact
 

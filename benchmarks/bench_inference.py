@@ -4,8 +4,8 @@ at batch 1 and batch 256, at each query-embedding precision and thread configura
 (``dme.model.sung2015.score_all``, float32), timed in the same run.
 
     python benchmarks/bench_inference.py                       # random weights of the paper's layer sizes
-    python benchmarks/bench_inference.py --checkpoint runs/default-checkpoint --precision all --threads all
-    python benchmarks/bench_inference.py --checkpoint runs/default-checkpoint --precision fp32 --threads 1
+    python benchmarks/bench_inference.py --checkpoint dme/weights/default --precision all --threads all
+    python benchmarks/bench_inference.py --checkpoint dme/weights/default --precision fp32 --threads 1
 
 ``--precision``: fp32, bf16, int8 (``LoadedModel.set_precision``; the pool is embedded in fp32) or ``all`` (those
 this CPU runs natively). ``--threads``: a comma list of configurations, each timed in its own child process (so

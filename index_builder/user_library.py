@@ -1,6 +1,6 @@
 """Artifacts from a user's own demonstrations (docs/library-format.md), with an existing trained model.
 
-    dme build-index --library my_library --checkpoint runs/default-checkpoint --out artifacts/mine
+    dme build-index --library my_library --checkpoint dme/weights/default --out artifacts/mine
     dme build-index --library my_library --checkpoint artifacts/default --out artifacts/mine   # an artifact's model
     dme build-index --base artifacts/mine --add more_demos [--out artifacts/mine-v2]           # a new version
 

@@ -2,15 +2,16 @@
 # Serve the embedded default: build the artifact if it is missing or does not verify, then start the service.
 #   bash scripts/serve_default.sh               # → http://0.0.0.0:8000 (DME_PORT, DME_HOST override)
 #   bash scripts/serve_default.sh --build-only  # only make sure artifacts/default exists (used by the Dockerfile)
-# Steps (each skipped when its output exists): synthetic data → `dme train --fold all` → runs/default-checkpoint
-# → `dme build-index` → artifacts/default (published atomically) → uvicorn (python -m service).
+# Steps (each skipped when its output exists): the shipped checkpoint dme/weights/default (DME_DEFAULT_CHECKPOINT
+# overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
+# → `dme build-index` on the synthetic dataset → artifacts/default (published atomically) → uvicorn (python -m service).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-$( [ -x .venv/bin/python ] && echo .venv/bin/python || echo python )}
 ART=${DME_ARTIFACT:-artifacts/default}
-CKPT=${DME_DEFAULT_CHECKPOINT:-runs/default-checkpoint}
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
+CKPT=${DME_DEFAULT_CHECKPOINT:-$("$PY" -m dme.weights)}
 log() { echo "serve_default: $*" >&2; }
 
 verified() { "$PY" -c "import sys; from index_builder.artifact import verify_artifact; verify_artifact(sys.argv[1])" "$1" 2>/dev/null; }
@@ -19,7 +20,7 @@ if verified "$ART"; then
   log "artifact $ART verified"
 else
   if [ ! -f "$CKPT/model.safetensors" ]; then
-    log "training the default model on the synthetic dataset (fold all) → $CKPT"
+    log "training a default model on the synthetic dataset (fold all) → $CKPT"
     "$PY" -m dme.cli train --dataset synthetic --fold all --out "$CKPT"
   fi
   log "building the index → $ART"

@@ -4,7 +4,7 @@
 in-process runner, :mod:`.sim_eval`). The rest of the command line is passed on unchanged (``dme serve --help``
 shows the service's options).
 
-    dme build-index --checkpoint runs/default-checkpoint --dataset synthetic --out artifacts/default
+    dme build-index --checkpoint dme/weights/default --dataset synthetic --out artifacts/default
     dme serve --artifact artifacts/default --port 8000
     dme evaluate-scenes --artifact artifacts/default --scenes .cache/dme/scene-bench --split val --out runs/val
 """

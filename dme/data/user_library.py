@@ -2,7 +2,7 @@
 
     from dme.data.user_library import load_user_library
     ds = load_user_library("my_library")           # = load_dataset("user-library", path="my_library")
-    dme build-index --library my_library --checkpoint runs/default-checkpoint --out artifacts/mine
+    dme build-index --library my_library --checkpoint dme/weights/default --out artifacts/mine
 
 A library is one directory: ``library.json`` (format name and version, units, optional defaults), a
 demonstrations file (``demos.jsonl``, one JSON object a line, or ``demos.json``, a list) and the point clouds the
