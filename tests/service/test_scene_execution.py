@@ -98,3 +98,17 @@ def test_client_refuses_a_poor_fit(server: str, scene) -> None:  # type: ignore[
         with pytest.raises(PoorFitError, match="poor fit: step 0") as err:
             c.infer(scene.points, "Pull the handle", min_fitness=best + 1e-3)
     assert err.value.fitness == pytest.approx(best) and err.value.result.steps[0].best.fit is not None
+
+
+def test_refine_in_a_json_body(server: str, scene) -> None:  # type: ignore[no-untyped-def]
+    import httpx
+
+    body = {"points": scene.points.tolist(), "instruction": "Pull the handle", "refine": "icp"}
+    body["sensor_origin"] = scene.sensor_origin.tolist()
+    r = httpx.post(f"{server}/v1/infer", json=body, timeout=120)
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    assert doc["refine"] == "icp" and doc["steps"][0]["trajectories"][0]["fit"]["method"] == "icp"
+    assert "refine" in doc["timings_ms"]
+    bad = httpx.post(f"{server}/v1/infer", json={**body, "refine": "rigid"}, timeout=60)
+    assert bad.status_code == 422 and "refine" in bad.json()["detail"]
