@@ -22,6 +22,7 @@ from dme.commands import (
     dtw_matrix,
     evaluate,
     evaluate_segmentation,
+    example_scene,
     external,
     report,
     seeds,
@@ -41,6 +42,7 @@ COMMANDS = [
     tsne,
     seeds,
     build_scenes,
+    example_scene,
     external,
     sim_eval,
 ]
