@@ -82,6 +82,14 @@ def test_http_planner_executes_the_scene_answer(sim: SimScene, server: tuple[str
     assert rec["success"], rec
 
 
+def test_the_icp_row_asks_for_refinement(sim: SimScene, server: tuple[str, dict[str, Any]]) -> None:
+    url, seen = server
+    run(sim, http_planner(url, refine="icp"), row="dme+icp")
+    assert seen["params"]["refine"] == ["icp"]
+    run(sim, http_planner(url), row="dme")
+    assert "refine" not in seen["params"]  # the server's default
+
+
 def test_a_refused_request_is_no_plan(sim: SimScene, server: tuple[str, dict[str, Any]]) -> None:
     url, seen = server
     seen["status"] = 422
