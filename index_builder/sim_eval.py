@@ -10,9 +10,12 @@ the scene with the chosen candidate's frame, :func:`part_to_scene`); ``dme+icp``
 refined by point-to-plane ICP of the retrieved demo's library part to the observed segment,
 :func:`index_builder.scene_path.refine_frame`; needs an artifact whose library has part points, e.g.
 ``scripts/add_part_points.py``); ``blind`` (the same chosen segment, then: approach its centroid from the sensor's
-side with open fingers, close, pull 10 cm back towards the sensor, let go). ``--icp-*`` set the ICP
-(:class:`dme.geometry.registration.RegistrationConfig`). Writes ``report.json``, ``table.md`` and roll-out PNGs
-(:func:`dme.sim.evaluate.write_outputs`).
+side with open fingers, close, pull 10 cm back towards the sensor, let go); ``lang-grid-nn`` (the same segment; the
+library pair most similar by bag-of-words cosine of the instruction plus 10³-grid cosine of the segment against the
+pair's stored library part, :mod:`dme.evaluation.baselines`' ``lang-grid-nn`` on the artifact's library; the
+medoid by DTW-MT of that pair's demos) and ``lang-grid-nn+icp`` (its frame refined like dme+icp). ``--icp-*``
+set the ICP (:class:`dme.geometry.registration.RegistrationConfig`). Writes ``report.json``, ``table.md`` and
+roll-out PNGs (:func:`dme.sim.evaluate.write_outputs`).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from dme.trajectory import transform
 from index_builder import scene_path
 from index_builder.artifact import Artifact
 
-ROWS = ("expert", "dme", "dme+icp", "blind")
+ROWS = ("expert", "dme", "dme+icp", "lang-grid-nn", "lang-grid-nn+icp", "blind")
 
 
 def part_to_scene(cand: Any, trajectory: Trajectory, registration: Registration | None = None) -> Trajectory:
@@ -55,6 +58,12 @@ def registration_info(reg: Registration) -> dict[str, Any]:
         "icp_ms": round(reg.elapsed_ms, 2),
         **{k: round(v, 4) for k, v in reg.extras.items()},
     }
+
+
+def _unit(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, np.float64)
+    n = np.linalg.norm(a, axis=1, keepdims=True)
+    return np.divide(a, n, out=np.zeros_like(a), where=n > 0)
 
 
 class ArtifactPlanners:
@@ -109,6 +118,58 @@ class ArtifactPlanners:
     def dme_icp(self, sim: SimScene) -> Plan:
         return self._dme(sim, "icp")
 
+    def _nn_tables(self) -> tuple[Any, np.ndarray, np.ndarray, list[list[int]]]:
+        """(vocabulary, unit bag-of-words rows, unit grid rows, library rows) per library pair (cached)."""
+        if not hasattr(self, "_nn"):
+            from dme.grids import coarse_grid
+            from dme.language import Vocabulary, tokenize
+
+            lib = self.artifact.library
+            pairs: dict[int, list[int]] = {}
+            for row, e in enumerate(lib.entries):
+                if lib.part_cloud(row) is not None:
+                    pairs.setdefault(e.pair_id, []).append(row)
+            if not pairs:
+                raise SystemExit("lang-grid-nn: the artifact's library has no part points (scripts/add_part_points.py)")
+            rows = list(pairs.values())
+            texts = [tokenize(lib.entries[r[0]].instruction or "") for r in rows]
+            vocab = Vocabulary.build(texts)
+            bow = _unit(np.stack([vocab.bag_of_words(t) for t in texts]))
+            grids = _unit(np.stack([coarse_grid(lib.part_cloud(r[0])).reshape(-1) for r in rows]))
+            self._nn = (vocab, bow, grids, rows)
+        return self._nn
+
+    def _lang_grid_nn(self, sim: SimScene, refine: str) -> Plan:
+        from dme.dtw_mt import dtw_mt_matrix
+        from dme.grids import coarse_grid
+        from dme.language import tokenize
+
+        cand, score, _ = self.choice(sim)
+        if cand is None:
+            return Plan(None, info={"reason": "no candidate"})
+        vocab, bow, grids, rows = self._nn_tables()
+        q_bow = _unit(vocab.bag_of_words(tokenize(sim.episode.text))[None])[0]
+        q_grid = _unit(coarse_grid(cand.part_points()).reshape(1, -1))[0]
+        sim_ = bow @ q_bow + grids @ q_grid
+        best = np.nonzero(sim_ >= sim_.max() - 1e-9)[0]
+        pool = [r for i in best for r in rows[i]]
+        lib = self.artifact.library
+        trajs = [lib.normalized_trajectory(r) for r in pool]
+        d = dtw_mt_matrix(trajs, progress=False, use_cache=False) if len(pool) > 1 else np.zeros((1, 1))
+        row = pool[int(np.argmin(d.sum(1)))]
+        reg = scene_path.refine_frame(self.artifact, row, cand, sim.observe().points, refine, self.icp)
+        traj = part_to_scene(cand, lib.normalized_trajectory(row), reg)
+        info: dict[str, Any] = {"similarity": round(float(sim_.max()), 5), "demo_id": lib.entries[row].demo_id}
+        info.update(instruction=lib.entries[row].instruction, choice_score=round(score, 5))
+        info["registration"] = registration_info(reg)
+        return Plan(traj, np.asarray(cand.indices), info)
+
+    def lang_grid_nn(self, sim: SimScene) -> Plan:
+        return self._lang_grid_nn(sim, "none")
+
+    def lang_grid_nn_icp(self, sim: SimScene) -> Plan:
+        return self._lang_grid_nn(sim, "icp")
+
     def blind(self, sim: SimScene) -> Plan:
         cand, _score, _ = self.choice(sim)
         if cand is None:
@@ -147,7 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     objects, names = resolve_run(args, ROWS)
     planners: dict[str, Callable[[SimScene], Plan]] = {"expert": expert_plan}
-    uses_artifact = bool({"dme", "dme+icp", "blind"} & set(names))
+    uses_artifact = bool(set(ROWS[1:]) & set(names))
     icp = RegistrationConfig(
         max_correspondence=args.icp_max_correspondence,
         max_translation=args.icp_max_translation,
@@ -158,8 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if uses_artifact:
         ap = ArtifactPlanners(scene_path.load_scene_artifact(args.artifact, args.model_loader), icp)
         planners.update({"dme": ap.dme, "dme+icp": ap.dme_icp, "blind": ap.blind})
+        planners.update({"lang-grid-nn": ap.lang_grid_nn, "lang-grid-nn+icp": ap.lang_grid_nn_icp})
     meta: dict[str, Any] = {"artifact": args.artifact if uses_artifact else None}
-    if "dme+icp" in names:
+    if {"dme+icp", "lang-grid-nn+icp"} & set(names):
         meta["icp"] = asdict(icp)
     return run_and_report(args, default_builder(), objects, planners, names, meta)
 

@@ -79,3 +79,14 @@ def test_dme_icp_plans_from_the_same_retrieval_with_its_fit(tiny: Path) -> None:
     assert 0.0 <= b["fitness"] <= 1.0 and b["initial_fitness"] == a["fitness"]
     same = np.allclose(plain.trajectory.positions, icp.trajectory.positions)
     assert same != b["refined"]  # the icp row's waypoints moved exactly when the frame was refined
+
+
+def test_lang_grid_nn_rows_plan_on_the_chosen_segment(tiny: Path) -> None:
+    builder = SceneBuilder(BuildConfig(camera=DepthCameraConfig(width=640, height=360)), cache=CACHE)
+    sim = SimScene(builder, draw_episode(builder, "short_cabinet", 0, 0))
+    planners = ArtifactPlanners(load_artifact(tiny, load_linear_model))
+    nn, nn_icp, dme = planners.lang_grid_nn(sim), planners.lang_grid_nn_icp(sim), planners.dme(sim)
+    assert nn.trajectory is not None and len(nn.trajectory) == 15
+    assert (nn.segment == dme.segment).all()  # the same chosen segment as every artifact row
+    assert nn.info["demo_id"] == nn_icp.info["demo_id"] and nn.info["similarity"] > 0
+    assert nn.info["registration"]["refined"] is False and "refined" in nn_icp.info["registration"]
