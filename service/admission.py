@@ -11,6 +11,8 @@ request: the micro-batcher serves them together). Service time = from admission 
 body took to arrive (a slow client holds a slot but costs no CPU). A request with nothing ahead is always admitted,
 so the estimate keeps learning and an idle worker never refuses. The fixed caps (``DME_MAX_QUEUE``,
 ``DME_MAX_SCENE_QUEUE``) stay as the outer bound; ``DME_MAX_WAIT_MS=0`` turns the estimate off (caps only).
+Shedding only helps clients that back off: a connection that comes back sooner than half its ``Retry-After``
+(:class:`Patience`) is admitted on the caps alone, since refusing it again would only feed a retry storm.
 
 Pure bookkeeping, no clock of its own: the caller passes the numbers, so the policy is tested deterministically.
 """
@@ -71,9 +73,10 @@ class AdmissionPolicy:
         est = self.scene if scene else self.part
         return self.ahead(scene, in_flight, scene_in_flight) * est.mean_s
 
-    def refusal(self, scene: bool, in_flight: int, scene_in_flight: int) -> str | None:
+    def refusal(self, scene: bool, in_flight: int, scene_in_flight: int, caps_only: bool = False) -> str | None:
         """None to admit, else why not (the 429's detail). ``in_flight`` counts every inference request in flight
-        on this worker, ``scene_in_flight`` the scene requests among them."""
+        on this worker, ``scene_in_flight`` the scene requests among them; ``caps_only`` skips the wait estimate
+        (a client that ignores ``Retry-After``: :class:`Patience`)."""
         if in_flight >= self.max_in_flight:
             return (
                 f"this worker already has {in_flight} inference requests in flight (DME_MAX_QUEUE="
@@ -84,7 +87,7 @@ class AdmissionPolicy:
                 f"this worker already has {scene_in_flight} scene requests in flight (DME_MAX_SCENE_QUEUE="
                 f"{self.max_scene_in_flight}); retry after the Retry-After seconds"
             )
-        if self.max_wait_s <= 0 or self.ahead(scene, in_flight, scene_in_flight) == 0:
+        if caps_only or self.max_wait_s <= 0 or self.ahead(scene, in_flight, scene_in_flight) == 0:
             return None
         wait = self.estimated_wait_s(scene, in_flight, scene_in_flight)
         if wait > self.max_wait_s:
@@ -98,3 +101,29 @@ class AdmissionPolicy:
     def observe(self, scene: bool, service_s: float, ahead: float) -> None:
         """A request answered: ``service_s`` of service, ``ahead`` as :meth:`ahead` said at its admission."""
         (self.scene if scene else self.part).observe(service_s, ahead)
+
+
+@dataclass
+class Patience:
+    """Which connections ignore ``Retry-After``: one that sends its next request sooner than half the
+    ``Retry-After`` of its last 429 is impatient, and shedding it only makes it ask again at once (a retry storm:
+    the 429s then cost the event loop more than serving it would). Its requests are admitted on the caps alone.
+    Keys are connections (client address and port); ``now`` is passed in (seconds, any monotonic clock)."""
+
+    retry_after_s: float
+    max_entries: int = 10_000
+    _shed_at: dict[object, float] = field(default_factory=dict)
+
+    def impatient(self, key: object, now: float) -> bool:
+        """Whether ``key`` is back before half its ``Retry-After`` has passed since its last 429."""
+        last = self._shed_at.get(key)
+        return last is not None and now - last < self.retry_after_s / 2
+
+    def shed(self, key: object, now: float) -> None:
+        """``key`` was just answered 429."""
+        if len(self._shed_at) >= self.max_entries:  # forget connections whose Retry-After has long passed
+            horizon = now - 2 * self.retry_after_s
+            self._shed_at = {k: t for k, t in self._shed_at.items() if t >= horizon}
+            if len(self._shed_at) >= self.max_entries:
+                self._shed_at.clear()
+        self._shed_at[key] = now

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from index_builder.artifact import Artifact, ModelLoader
 from service import reload_sync
-from service.admission import AdmissionPolicy
+from service.admission import AdmissionPolicy, Patience
 from service.batching import MicroBatcher
 from service.config import Settings
 from service.frames import SpeedModel
@@ -77,6 +77,7 @@ class Runtime:
             self.settings.max_wait_ms / 1000.0,
             scene_parallel=self.settings.segmentation_workers,
         )
+        self.patience = Patience(float(self.settings.retry_after_s))  # who ignores Retry-After
         s = self.settings
         self.speed = SpeedModel(s.waypoint_speed_m_s, s.waypoint_angular_speed_rad_s, s.gripper_change_s)
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
@@ -146,10 +147,16 @@ class Runtime:
         self.metrics.reloads.labels("ok").inc()
         return art.version
 
-    def queue_full(self, scene: bool) -> str | None:
+    def queue_full(self, scene: bool, client: object = None) -> str | None:
         """Why one more inference request (a scene one with ``scene``) must wait its turn elsewhere, or None: a cap
-        reached or the estimated wait over ``DME_MAX_WAIT_MS`` (:class:`service.admission.AdmissionPolicy`)."""
-        return self.admission.refusal(scene, self.in_flight, self.scene_in_flight)
+        reached or the estimated wait over ``DME_MAX_WAIT_MS`` (:class:`service.admission.AdmissionPolicy`); the
+        caps alone for a ``client`` (connection) back sooner than its ``Retry-After`` allowed (``Patience``)."""
+        now = time.monotonic()
+        caps_only = client is not None and self.patience.impatient(client, now)
+        reason = self.admission.refusal(scene, self.in_flight, self.scene_in_flight, caps_only)
+        if reason is not None and client is not None:
+            self.patience.shed(client, now)
+        return reason
 
     def admitted_behind(self, scene: bool) -> float:
         """The queue in front of a request being admitted now (pass it to :meth:`observe_service`)."""

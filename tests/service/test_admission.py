@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from service.admission import AdmissionPolicy, ServiceTime
+from service.admission import AdmissionPolicy, Patience, ServiceTime
 from service.config import Settings
 from service.runtime import Runtime
 
@@ -78,6 +78,43 @@ def test_the_estimate_recovers_when_the_service_gets_faster() -> None:
         assert p.refusal(False, 0, 0) is None
         p.observe(False, 0.002, ahead=0)
     assert p.refusal(False, 15, 0) is None  # 0.5 s · 0.8³⁰ + 2 ms ≈ 2.6 ms each
+
+
+def test_a_connection_back_before_its_retry_after_is_admitted_on_the_caps_alone() -> None:
+    pat = Patience(retry_after_s=1.0)
+    conn, other = ("127.0.0.1", 5001), ("127.0.0.1", 5002)
+    assert not pat.impatient(conn, now=10.0)  # never shed
+    pat.shed(conn, now=10.0)
+    assert pat.impatient(conn, now=10.2)  # back after 0.2 s of a 1-s Retry-After: ignores it
+    assert not pat.impatient(conn, now=10.6)  # honoured it (within timer slack)
+    assert not pat.impatient(other, now=10.2)
+    p = policy(max_in_flight=5)
+    p.observe(False, 1.0, ahead=0)  # the estimate alone refuses anything queued
+    assert p.refusal(False, 2, 0) is not None
+    assert p.refusal(False, 2, 0, caps_only=True) is None
+    assert "DME_MAX_QUEUE=5" in (p.refusal(False, 5, 0, caps_only=True) or "")  # the caps still hold
+
+
+def test_patience_forgets_old_connections_when_full() -> None:
+    pat = Patience(retry_after_s=1.0, max_entries=3)
+    for i in range(3):
+        pat.shed(i, now=0.0)
+    pat.shed("new", now=5.0)  # full: the three older than 2 × Retry-After are dropped
+    assert len(pat._shed_at) == 1 and pat.impatient("new", now=5.1)
+
+
+def test_runtime_sheds_a_patient_client_but_admits_an_impatient_one_on_the_caps() -> None:
+    rt = Runtime(Settings(max_wait_ms=25.0, max_queue=50, retry_after_s=1))
+    try:
+        rt.admission.observe(False, 1.0, ahead=0)  # 1 s per request: any queue is over the budget
+        rt.in_flight = 3
+        client = ("10.0.0.1", 40000)
+        assert rt.queue_full(False, client) is not None  # shed, and remembered
+        assert rt.queue_full(False, client) is None  # straight back: a retry storm is not fed
+        assert rt.queue_full(False, ("10.0.0.2", 1)) is not None  # another client is still shed
+    finally:
+        for ex in (rt.compute_executor, rt.cpu_executor, rt.loader_executor):
+            ex.shutdown(wait=False)
 
 
 def test_bad_settings_are_refused() -> None:

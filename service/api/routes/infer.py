@@ -128,7 +128,7 @@ def _begin(request: Request, scene: bool) -> tuple[Runtime, Artifact]:
     runtime: Runtime = request.app.state.runtime
     check_inference_key(request, runtime.settings)
     art = current_artifact(runtime)
-    reason = runtime.queue_full(scene)
+    reason = runtime.queue_full(scene, request.scope.get("client"))
     if reason is not None:
         runtime.metrics.shed.labels("scene" if scene else "part").inc()
         raise OverloadedError(reason, runtime.settings.retry_after_s)
