@@ -185,7 +185,7 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
         for j, part in enumerate(parts):
             if household and part.params.get("household"):
                 motion = hh.household_motion(part, lrng) or motion_of(part, lrng)
-                groups = [(hh.position_group(p), p.frame[:3, 3]) for p in parts]
+                groups = [(hh.position_group(p), hh.position_of(p)) for p in parts]
                 pos = household_position(lrng, groups, j)
                 opens = None
                 if "dir_sign" in part.params:

@@ -23,9 +23,12 @@ New part kinds, each with its primitives, mount face, articulation state and mot
   ``lid knob`` (lift).
 
 Frames follow the package docstring: a part's frame sits on its mounting face at its *closed* position (z = the
-outward normal, x = the face's horizontal axis); an open drawer, a swung door or a slid sash shows displaced in
-that frame, so the trajectory (from the current state) and the points agree. A drawer's or door's handle is
-framed on the panel's front where it is now (z = the panel's current normal) and has the panel's motion.
+outward normal, x = the face's horizontal axis); a slid sash shows displaced in that frame, so the trajectory
+(from the current state) and the points agree. A drawer or door, and its handle (a part of its own), are framed
+on the panel's front at the handle where it is now (z = the panel's current normal), with the panel's motion in
+that frame: their demos start at the frame's origin as Robobarista's do (a demo that stays far from its frame's
+origin is close to every other under DTW-MT's distance weighting). Their closed centre (``position_of``) orders
+the spatial words.
 
 Scene frame: x to the user's right, y away from the user, z up; floor-standing units stand on z = 0, table-top
 ones on a counter or table whose top is ``support`` (background). The sensor is :data:`sensor.REALSENSE`:
@@ -243,8 +246,17 @@ def _panel_part(
         # the handle's frame turns with the door: its hinge and closed-pose points mapped into it
         hparams = {**params, "frame_current": 1.0}
         _vecs(hparams, h=inv[:3, :3] @ h + inv[:3, 3], g=inv[:3, :3] @ g + inv[:3, 3], c=inv[:3, :3] @ c + inv[:3, 3])
-    i = b.part(what, variant, "front", R_FRONT, origin, prims, params, glass=glass)
     T_handle = pose(R_FRONT, origin) @ T_rel
+    # The panel is framed where its handle is now, as the handle is (same frame, same motion parameters): its demos
+    # start at the frame's origin, as Robobarista's do. DTW-MT weighs each waypoint by exp(-4/m x its distance to
+    # the frame's origin, method.md section 1), so a demo that stays far from its origin (a fridge door framed at
+    # its closed centre, a drawer pulled out half a metre) costs almost nothing against any other: a hub that
+    # DTW-MT calls close to every trajectory and that training learns to retrieve for every pair. The spatial words
+    # still order the panels by their closed centres ("s").
+    panel_params = _vecs(dict(hparams), s=origin)
+    panel_prims = [transform_primitive(p, inv) for p in prims]
+    panel_glass = [transform_primitive(p, inv) for p in glass]
+    i = b.part(what, variant, "front", T_handle[:3, :3], T_handle[:3, 3], panel_prims, panel_params, glass=panel_glass)
     hprims_local = [transform_primitive(p, inv @ M) for p in hprims]
     b.part("handle", f"{what}_{variant}", "front", T_handle[:3, :3], T_handle[:3, 3], hprims_local, hparams)
     return i
@@ -440,7 +452,8 @@ def _range_cooker(b: _Builder, oid: str, kind: str) -> HouseholdModel:
     door = b.parts[ids[0]]
     if door.params["angle"] == 0.0:
         pw = 0.8 * (w / 2)
-        b.glass.append(Primitive(0, door.frame @ pose(np.eye(3), [0, 0, 0.022]), (pw * 0.75, 0.12, 0.002), door.index))
+        glass_pose = closed_frame(door) @ pose(np.eye(3), [0, 0, 0.022])
+        b.glass.append(Primitive(0, glass_pose, (pw * 0.75, 0.12, 0.002), door.index))
     b.body.append(box([0, 0, oven_top + panel_h / 2], (w / 2, d / 2, panel_h / 2), -1))  # control panel
     b.body.append(box([0, 0, h + 0.005], (w / 2, d / 2, 0.005), -1))  # hob plate
     for sx in (-1, 1):
@@ -524,7 +537,7 @@ def _safe(b: _Builder, oid: str, kind: str) -> HouseholdModel:
     ids = _front(b, w / 2, -d / 2, d, 0.0, h, [(1.0, [("door", 1.0, hinge)])], inset=True)
     door = b.parts[ids[0]]
     if door.params["angle"] == 0.0:  # a dial and a keypad on the closed door
-        T = door.frame
+        T = closed_frame(door)
         sgn = 1 if hinge == "left" else -1
         if rng.random() < 0.6:
             prims, params = _dial(rng)
@@ -542,7 +555,7 @@ def _dishwasher(b: _Builder, oid: str, kind: str) -> HouseholdModel:
     b.background.append(box([0, 0, h + 0.03], (w / 2 + 0.6, d / 2 + 0.03, 0.02), -2))  # worktop
     door = b.parts[ids[0]]
     if door.params["angle"] == 0.0:
-        T = door.frame
+        T = closed_frame(door)
         ph = (h - 0.1) / 2
         for i in range(int(rng.integers(1, 4))):
             _button_at(b, "front", T[:3, :3], T[:3, 3] + T[:3, :3] @ [w * 0.2 + 0.03 * i, ph - 0.025, 0.02])
@@ -697,9 +710,16 @@ def _sliding(b: _Builder, oid: str, kind: str) -> HouseholdModel:
             "offset": float(offset),
             "dir_sign": float(inner),
         }
-        _vecs(params, g=np.array([gu, gv, 0.025]) + direction * offset, b=bar_axis, d=direction)
+        # framed at its handle where it is now (as drawers and doors are: demos start at the frame's origin); the
+        # closed centre ("s") orders the spatial words
+        at = np.array([gu, gv, 0.0]) + direction * offset
+        back = pose(np.eye(3), -at)
+        prims = [transform_primitive(p, back) for p in prims]
+        glass = [transform_primitive(p, back) for p in glass]
+        _vecs(params, g=np.array([0.0, 0.0, 0.025]), b=bar_axis, d=direction, s=origin)
         cat = "window" if window else "sliding door"
-        b.part(cat, f"{'lift' if lift else 'side'}_{state}", "front", R_FRONT, origin, prims, params, glass=glass)
+        variant = f"{'lift' if lift else 'side'}_{state}"
+        b.part(cat, variant, "front", R_FRONT, origin + R_FRONT @ at, prims, params, glass=glass)
         parts_made += 1
     b.room(w / 2 + f, 0.06 if window else depth)
     if window:
@@ -876,13 +896,26 @@ def position_group(part: PartModel) -> str:
     return f"handle:{part.variant.split('_')[0]}" if part.category == "handle" else part.category
 
 
+def position_of(part: PartModel) -> np.ndarray:
+    """Where a part sits for the spatial words and the camera's aim (object frame): a drawer's or door's closed
+    centre on its face (``s``; its frame is at its handle), else its frame's origin."""
+    if "sx" in part.params:
+        return np.array([part.params["sx"], part.params["sy"], part.params["sz"]])
+    return part.frame[:3, 3]
+
+
+def closed_frame(panel: PartModel) -> np.ndarray:
+    """A closed drawer's or door's frame at its centre on the face (its part frame is at its handle)."""
+    return pose(panel.frame[:3, :3], position_of(panel))
+
+
 # ---- the view ---------------------------------------------------------------------------------------------------
 
 
 def household_pose(rng: np.random.Generator, model: ObjectModel, cfg: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
     """Sensor origin and camera rotation: 0.6–1.2 m in front of the object, 0.15–0.25 m to the side (more towards
     side-mounted parts), above the support, looking at the parts' centre with a few cm of jitter."""
-    centres = np.array([p.frame[:3, 3] for p in model.parts])
+    centres = np.array([position_of(p) for p in model.parts])
     target = centres.mean(0) + rng.normal(0, 0.03, 3)
     front_y = min(float(c[1]) for c in centres)
     mounts = {p.mount for p in model.parts}

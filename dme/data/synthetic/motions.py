@@ -548,6 +548,9 @@ def _drawer(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
     return [*keys, (CLOSED, end - a * P["retreat"], R)]
 
 
+DOOR_ARC_MAX = 0.4  # metres of handle travel when a household door is pulled open
+
+
 def _door(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
     """Swing a hinged door about its hinge line: pull it open by the handle (to ``theta``, 80–110°, at least
     20° more than it stands), or push it shut (to 0) with closed fingers on its outer face near the free edge."""
@@ -562,6 +565,10 @@ def _door(part: PartModel, P: dict[str, float], pull: bool) -> list[Key]:
         R0 = _roll(tool(a, turn @ _grip_across(part)), P["roll"])
         keys: list[Key] = [(OPEN, g - a * P["D"], R0), (OPEN, g - a * 0.04, R0), (OPEN, g, R0), (CLOSED, g, R0)]
         target = float(np.clip(P["theta"], a0 + np.radians(20), np.radians(115)))
+        # the handle travels at most DOOR_ARC_MAX along its arc (a wide door opened far would take it a metre
+        # away: a demo that far from its frame's origin is close to every other under DTW-MT's weighting)
+        radius = float(np.linalg.norm((g - h) - ((g - h) @ k) * k))
+        target = min(target, a0 + max(DOOR_ARC_MAX / max(radius, 1e-6), np.radians(20)))
         p, R = _arc(keys, CLOSED, g, R0, h, k, target - a0, int(P["arc_n"]) + 3)
         return [*keys, (OPEN, p, R), (OPEN, p - R[:, 0] * P["retreat"], R)]
     c = h + Q0 @ (_vec(prm, "c") - h)
