@@ -2,6 +2,8 @@
 
     dme build-index --checkpoint runs/ckpt --dataset synthetic --out artifacts/default
     dme-build-index --checkpoint runs/ckpt --dataset synthetic --out artifacts/default --index hnsw
+    dme build-index --library my_library --checkpoint runs/ckpt --out artifacts/mine   # docs/library-format.md
+    dme build-index --base artifacts/mine --add more_demos                              # a new version, in place
     python -m index_builder ...                  # the same
 
 Wire into another argparse CLI with ``add_parser(subparsers)`` (sets ``func`` to :func:`run`).
@@ -21,7 +23,18 @@ from index_builder.faiss_index import IndexConfig
 
 
 def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    parser.add_argument("--checkpoint", required=True, help="DME checkpoint directory (from `dme train`)")
+    parser.add_argument(
+        "--checkpoint",
+        default=None,
+        help="DME checkpoint directory (from `dme train`), or an artifact (its model); required unless --base",
+    )
+    parser.add_argument(
+        "--library", default=None, metavar="DIR", help="a user library directory (docs/library-format.md)"
+    )
+    parser.add_argument("--base", default=None, metavar="ARTIFACT", help="with --add: the artifact to extend")
+    parser.add_argument(
+        "--add", default=None, metavar="DIR", help="with --base: a user library whose demonstrations are added"
+    )
     parser.add_argument("--dataset", default="synthetic", help="dataset name: synthetic, robobarista-derived, ...")
     parser.add_argument("--data-path", default=None, help="dataset location (overrides the default)")
     parser.add_argument(
@@ -31,7 +44,9 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="KEY=JSON",
         help="loader option, e.g. --dataset-option n_objects=12 (value parsed as JSON when possible)",
     )
-    parser.add_argument("--out", required=True, help="artifact directory to publish (replaced atomically)")
+    parser.add_argument(
+        "--out", default=None, help="artifact directory to publish (replaced atomically; with --add default --base)"
+    )
     parser.add_argument("--index", choices=["flat", "ivf", "hnsw"], default="flat", help="index kind (flat = exact)")
     parser.add_argument("--nlist", type=int, default=0, help="IVF lists (0: 4·√n)")
     parser.add_argument("--nprobe", type=int, default=16, help="IVF lists searched per query")
@@ -72,10 +87,23 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dme.data.types import DataError
     from index_builder.builder import BuildConfig, build_artifact  # imports tqdm: after progress_for_logs
 
+    if (args.base is None) != (args.add is None):
+        print("build-index: error: --base and --add go together (--base ARTIFACT --add DIR)", file=sys.stderr)
+        return 2
+    if args.base is not None and args.library is not None:
+        print(
+            "build-index: error: --library builds a new artifact, --base/--add extends one: pick one", file=sys.stderr
+        )
+        return 2
+    if args.base is None and (args.checkpoint is None or args.out is None):
+        print("build-index: error: --checkpoint and --out are required (unless --base ... --add ...)", file=sys.stderr)
+        return 2
+
     config = BuildConfig(
-        checkpoint=args.checkpoint,
+        checkpoint=args.checkpoint or "",
         dataset=args.dataset,
         data_path=args.data_path,
         dataset_options=parse_key_values(args.dataset_option, "--dataset-option"),
@@ -94,12 +122,23 @@ def run(args: argparse.Namespace) -> int:
         segmentation=parse_key_values(args.segmentation, "--segmentation"),
         ranking=parse_key_values(args.ranking, "--ranking"),
     )
+    out = args.out or args.base
     try:
-        manifest = build_artifact(config, args.out)
-    except ArtifactError as exc:
+        if args.base is not None:  # a new version of an artifact with a user library's demonstrations added
+            from index_builder.user_library import extend_artifact
+
+            manifest = extend_artifact(args.base, args.add, out, args.checkpoint)
+        elif args.library is not None:
+            from index_builder.user_library import build_from_library
+
+            manifest = build_from_library(args.library, args.checkpoint, out, config)
+        else:
+            manifest = build_artifact(config, out)
+    except (ArtifactError, DataError) as exc:
         print(f"build-index: error: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps({"artifact": args.out, "version": manifest["artifact_version"], **manifest["counts"]}))
+    extra = {"library_version": manifest["library_version"]} if "library_version" in manifest else {}
+    print(json.dumps({"artifact": out, "version": manifest["artifact_version"], **extra, **manifest["counts"]}))
     return 0
 
 

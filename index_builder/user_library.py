@@ -155,13 +155,9 @@ def extend_segment_database(db: Any, ds: Dataset) -> Any:
     from scipy import sparse
 
     from dme.language_encoder import instruction_text
-    from dme.segmentation.ranking import (
-        SegmentDatabase,
-        instruction_embeddings,
-        segment_grid,
-        sparse_grids,
-        tfidf_matrix,
-    )
+    from dme.segmentation.grid_features import segment_grid, sparse_grids
+    from dme.segmentation.instruction_features import instruction_embeddings, tfidf_matrix
+    from dme.segmentation.segment_database import SegmentDatabase
     from dme.segmentation.size import extents_of
 
     index: dict[tuple[str, str], int] = {}

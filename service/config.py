@@ -64,9 +64,9 @@ class Settings(BaseSettings):
     body_timeout_s: float = Field(30.0, gt=0.0)
     header_timeout_s: float = Field(10.0, gt=0.0)
     workers: int = Field(1, ge=1, le=64)  # uvicorn worker processes (each loads its own model and index)
-    max_points: int = Field(2_000_000, ge=1)
     reload_poll_s: float = Field(0.2, gt=0.0)  # service.reload_sync: a stat of the published artifact this often
     reload_timeout_s: float = Field(120.0, gt=0.0)  # a reload waits at most this long for every worker
+    max_points: int = Field(2_000_000, ge=1)
     top_k_cap: int = Field(10, ge=1, le=1000)
     torch_threads: int = Field(1, ge=1)
     faiss_threads: int = Field(1, ge=1)

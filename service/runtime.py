@@ -152,6 +152,8 @@ class Runtime:
         reached or the estimated wait over ``DME_MAX_WAIT_MS`` (:class:`service.admission.AdmissionPolicy`); the
         caps alone for a ``client`` (connection) back sooner than its ``Retry-After`` allowed (``Patience``)."""
         now = time.monotonic()
+        if isinstance(client, list):  # ASGI allows [host, port] as a list (Starlette's test client sends one)
+            client = tuple(client)
         caps_only = client is not None and self.patience.impatient(client, now)
         reason = self.admission.refusal(scene, self.in_flight, self.scene_in_flight, caps_only)
         if reason is not None and client is not None:

@@ -9,6 +9,7 @@ from dme_client.client import AsyncDMEClient, DMEClient, SensorOptions, encode_c
 from dme_client.errors import (
     BadGatewayError,
     BadRequestError,
+    ConflictError,
     DMEConnectionError,
     DMEError,
     DMEServerError,
@@ -45,6 +46,7 @@ __all__ = [
     "BadGatewayError",
     "BadRequestError",
     "Confidence",
+    "ConflictError",
     "DMEClient",
     "DMEConnectionError",
     "DMEError",

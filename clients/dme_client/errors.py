@@ -47,6 +47,10 @@ class NotFoundError(DMEServerError):
     """404: unknown trajectory id or route."""
 
 
+class ConflictError(DMEServerError):
+    """409: another reload is still in progress (``POST /v1/admin/reload``); retry later."""
+
+
 class RequestTimeoutError(DMEServerError):
     """408: the server did not receive the whole body within ``DME_BODY_TIMEOUT_S`` (slow or stalled upload)."""
 
@@ -105,6 +109,7 @@ BY_STATUS: dict[int, type[DMEServerError]] = {
     403: ForbiddenError,
     404: NotFoundError,
     408: RequestTimeoutError,
+    409: ConflictError,
     413: PayloadTooLargeError,
     415: UnsupportedMediaTypeError,
     422: ValidationError,

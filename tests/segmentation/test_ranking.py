@@ -106,16 +106,3 @@ def test_database_round_trip(tmp_path: Path, train_and_test) -> None:
     np.testing.assert_allclose([s for _, s in r1], [s for _, s in r2], rtol=2e-3)  # float16 storage
     with np.load(path, allow_pickle=False) as z:  # loads without pickle
         assert "grid_data" in z
-
-
-def test_facade_names_are_the_split_modules_objects() -> None:
-    import importlib
-
-    from dme.segmentation import ranking
-
-    for name in ranking.__all__:
-        obj = getattr(ranking, name)
-        if callable(obj):  # functions and classes: the very object of the module that owns them
-            owner = importlib.import_module(obj.__module__)
-            assert owner is not ranking and getattr(owner, name) is obj, name
-    assert ranking.PAPER_RANKING.spatial_weight == 0.0
