@@ -18,7 +18,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "clients")]
 
 from dme.data import load_dataset  # noqa: E402
-from dme.segmentation.io import ply_bytes  # noqa: E402
+from dme.geometry.pointcloud_io import ply_bytes  # noqa: E402
 from service.browser import Chromium, count_color  # noqa: E402
 from service.testing import serve_in_subprocess  # noqa: E402
 

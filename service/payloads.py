@@ -121,7 +121,7 @@ class CloudRequest:
 
 
 def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
-    from dme.segmentation.io import PointCloudError, validate_point_cloud
+    from dme.geometry.pointcloud_io import PointCloudError, validate_point_cloud
 
     n = len(data) if isinstance(data, list) else None
     if n is not None and n > max_points:
@@ -141,7 +141,7 @@ def parse_binary_cloud_rows(
     body: bytes, fmt: str, max_points: int, drop_nonfinite: bool = False
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """(points, the row of each in the body or None when none was dropped)."""
-    from dme.segmentation.io import PointCloudError, load_point_cloud
+    from dme.geometry.pointcloud_io import PointCloudError, load_point_cloud
 
     try:
         cloud = load_point_cloud(body, format=fmt, max_points=max_points, drop_nonfinite=drop_nonfinite)
@@ -304,7 +304,7 @@ async def parse_cloud_request(
     else:
         if fmt_param is not None:
             fmt = fmt_param.lower()
-            from dme.segmentation.io import FORMATS
+            from dme.geometry.pointcloud_io import FORMATS
 
             if fmt not in FORMATS:
                 raise RequestError(415, f"format={fmt_param!r} is unknown; use one of {', '.join(FORMATS)}")

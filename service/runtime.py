@@ -44,7 +44,7 @@ def warm_grid_kernels() -> None:
 
     rng = np.random.default_rng(0)
     compact_grids(rng.normal(0, 0.01, (50, 3)), rng.uniform(-0.2, 0.2, (2000, 3)), np.array([0.0, 0.0, -1.0]))
-    from dme.segmentation.io import lzf_decompress
+    from dme.geometry.pointcloud_io import lzf_decompress
 
     lzf_decompress(b"\x00a", 1)  # PCD binary_compressed bodies (numba, cached like the grid kernels)
 

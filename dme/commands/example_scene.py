@@ -31,7 +31,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     from dme.data.synthetic import SyntheticConfig, generate
-    from dme.segmentation.io import save_ply
+    from dme.geometry.pointcloud_io import save_ply
 
     if not 0 <= args.object < 8:
         raise SystemExit(f"example-scene: --object {args.object}: choose 0..7")

@@ -6,7 +6,7 @@
 
 A library is one directory: ``library.json`` (format name and version, units, optional defaults), a
 demonstrations file (``demos.jsonl``, one JSON object a line, or ``demos.json``, a list) and the point clouds the
-demonstrations name (PLY, PCD, XYZ or ``.npy``, read with :func:`dme.segmentation.io.load_point_cloud`). Each
+demonstrations name (PLY, PCD, XYZ or ``.npy``, read with :func:`dme.geometry.pointcloud_io.load_point_cloud`). Each
 record is checked against the JSON Schemas shipped in ``dme/data/schemas/`` (``library.schema.json``,
 ``demo.schema.json``), then semantically (files inside the directory and readable, enough part points, finite
 values, unit quaternions, indices in range, rigid frames, unique ids). Every problem found is reported at once in
@@ -130,7 +130,7 @@ def _inside(root: Path, rel: str) -> Path | None:
 
 def _read_cloud(root: Path, rel: str, what: str, min_points: int) -> tuple[np.ndarray | None, str | None]:
     """(points, None) or (None, the error) for the point-cloud file ``rel`` (field ``what``)."""
-    from dme.segmentation.io import PointCloudError, load_point_cloud
+    from dme.geometry.pointcloud_io import PointCloudError, load_point_cloud
 
     path = _inside(root, rel)
     if path is None:

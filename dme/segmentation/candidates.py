@@ -46,8 +46,8 @@ from scipy import sparse
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from dme.geometry.pointcloud_io import DEFAULT_MAX_POINTS, validate_point_cloud
 from dme.segmentation.frames import part_frame
-from dme.segmentation.io import DEFAULT_MAX_POINTS, validate_point_cloud
 from dme.segmentation.panels import PanelConfig, panel_items
 
 o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from dme.cli import main
-from dme.segmentation.io import load_point_cloud
+from dme.geometry.pointcloud_io import load_point_cloud
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 

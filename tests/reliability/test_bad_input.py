@@ -21,7 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
-from dme.segmentation.io import pcd_bytes, ply_bytes
+from dme.geometry.pointcloud_io import pcd_bytes, ply_bytes
 from index_builder.testing import LINEAR_LOADER
 from service.testing import serve_in_subprocess
 

@@ -8,6 +8,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
+from dme.geometry.pointcloud_io import PointCloudError
 from dme.segmentation.candidates import (
     SegmentationConfig,
     candidate_iou,
@@ -16,7 +17,6 @@ from dme.segmentation.candidates import (
     principal_extent,
     voxel_downsample,
 )
-from dme.segmentation.io import PointCloudError
 from dme.segmentation.toy import toy_scene
 
 

@@ -13,7 +13,7 @@ import pytest
 from dme_client import DMEClient, NotFoundError
 
 from dme.data.types import Trajectory
-from dme.segmentation.io import pcd_bytes, ply_bytes
+from dme.geometry.pointcloud_io import pcd_bytes, ply_bytes
 from dme.trajectory import transform
 from index_builder.artifact import load_artifact
 from index_builder.inputs import part_inputs

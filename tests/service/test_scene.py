@@ -10,7 +10,7 @@ import pytest
 from dme_client import DMEClient, ValidationError
 
 from dme.data.types import Trajectory
-from dme.segmentation.io import ply_bytes
+from dme.geometry.pointcloud_io import ply_bytes
 from dme.segmentation.toy import toy_scene
 from dme.trajectory import transform
 

@@ -19,7 +19,7 @@ import httpx
 import numpy as np
 import pytest
 
-from dme.segmentation.io import ply_bytes
+from dme.geometry.pointcloud_io import ply_bytes
 from dme.segmentation.toy import toy_scene
 from service.api.routes.ui import FILES, UI_DIR
 from service.browser import Chromium, count_color, find_chromium

@@ -1,7 +1,7 @@
 """PCD ``DATA binary_compressed`` (LZF) read from files Open3D writes, and organised clouds with NaN holes read
 with ``drop_nonfinite`` keeping each point's row in the file.
 
-    pytest tests/segmentation/test_pcd_compressed.py
+    pytest tests/geometry/test_pcd_compressed.py
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from dme.segmentation.io import PointCloudError, load_point_cloud, lzf_decompress, pcd_bytes
+from dme.geometry.pointcloud_io import PointCloudError, load_point_cloud, lzf_decompress, pcd_bytes
 
 
 def open3d_compressed(tmp_path: Path, pts: np.ndarray, colors: np.ndarray | None = None) -> bytes:

@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from dme.segmentation.io import (
+from dme.geometry.pointcloud_io import (
     PointCloudError,
     detect_format,
     load_point_cloud,

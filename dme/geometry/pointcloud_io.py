@@ -1,6 +1,6 @@
 """Point-cloud input/output for scenes sent to the service or read from disk: PLY, PCD, XYZ text, ``.npy``, raw float32.
 
-    from dme.segmentation.io import load_point_cloud, save_ply
+    from dme.geometry.pointcloud_io import load_point_cloud, save_ply
     cloud = load_point_cloud("scene.ply")                 # format from the extension
     cloud = load_point_cloud(request_body, format="pcd")  # bytes (e.g. an HTTP body); format sniffed if None
     save_ply("out.ply", cloud.points, cloud.colors)
@@ -17,7 +17,7 @@ person who sent the file: it says what is wrong and what to send instead. Suppor
 * ``.npy``: an (N,3) or (N,6) numeric array, read with ``allow_pickle=False`` — object (pickled) arrays are refused.
 * raw: little-endian float32, N×3 values, no header.
 
-Run the tests: ``pytest tests/segmentation/test_io.py``.
+Run the tests: ``pytest tests/geometry/test_pointcloud_io.py tests/geometry/test_pcd_compressed.py``.
 """
 
 from __future__ import annotations
