@@ -12,6 +12,7 @@ import time
 import weakref
 from collections.abc import Sequence
 from concurrent.futures import Executor
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,8 @@ from index_builder.errors import NoCandidateError
 from index_builder.inputs import part_inputs
 from service.batching import MicroBatcher
 from service.decoding import check_decode, mbr_rank
-from service.frames import SensorFrame, SpeedModel, time_from_start
+from service.frames import SensorFrame, SpeedModel, sensor_frame, time_from_start
+from service.payloads import CloudRequest
 
 
 class Timer:
@@ -374,3 +376,39 @@ async def infer_scene(
         "artifact_version": artifact.version,
         "timings_ms": timer.total(),
     }
+
+
+# ---- the pipeline bound to a runtime ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    """The inference pipeline of one request: the artifact it was admitted with, bound to the runtime's batcher,
+    executors and settings (:meth:`service.runtime.Runtime.pipeline`); the routes hand it a parsed request."""
+
+    artifact: Artifact
+    batcher: MicroBatcher
+    executor: Executor
+    seg_executor: Executor
+    speed: SpeedModel | None
+    inline_max_points: int
+    mbr_temperature: float
+    segmentation_threads: int
+    default_refine: str
+
+    async def part(self, req: CloudRequest, timer: Timer) -> dict[str, Any]:
+        """The part route's answer to ``req`` (its points in the part frame)."""
+        return await infer_part(
+            self.artifact, self.batcher, self.executor, req.points, req.instructions[0], req.k, req.frame, timer,
+            inline_max_points=self.inline_max_points, speed=self.speed, frame_id=req.frame_id, decode=req.decode,
+            mbr_temperature=self.mbr_temperature,
+        )  # fmt: skip
+
+    async def scene(self, req: CloudRequest, timer: Timer, alternatives: int = 0) -> dict[str, Any]:
+        """The scene route's answer to ``req`` (a scene cloud in the request's frame)."""
+        return await infer_scene(
+            self.artifact, self.batcher, self.executor, self.seg_executor, req.points, req.instructions, req.k,
+            req.sensor_origin, timer, sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
+            req.rows, self.speed, req.decode, self.mbr_temperature, alternatives,
+            refine=req.refine or self.default_refine, segmentation_threads=self.segmentation_threads,
+        )  # fmt: skip

@@ -17,6 +17,7 @@ from service.batching import MicroBatcher
 from service.config import Settings
 from service.frames import SpeedModel
 from service.metrics import Metrics
+from service.pipeline import Pipeline
 from service.state import ArtifactHolder
 
 log = logging.getLogger("dme.service")
@@ -167,6 +168,14 @@ class Runtime:
     def observe_service(self, scene: bool, ahead: float, started_s: float, body_ms: float) -> None:
         """An answered request: admitted at ``started_s`` (perf_counter) behind ``ahead``, its body took ``body_ms``."""
         self.admission.observe(scene, max(0.0, time.perf_counter() - started_s - body_ms / 1000.0), ahead)
+
+    def pipeline(self, artifact: Artifact) -> Pipeline:
+        """The inference pipeline for a request admitted with ``artifact`` (the one :meth:`current` gave it)."""
+        s = self.settings
+        return Pipeline(
+            artifact, self.batcher, self.cpu_executor, self.cpu_executor, self.speed, self.inline_part_points(),
+            s.mbr_temperature, s.segmentation_workers, s.refine,
+        )  # fmt: skip
 
     def inline_part_points(self) -> int:
         """The largest part whose inputs are computed on the event loop (0 when the kernels' warm-up failed)."""

@@ -28,7 +28,8 @@ PTS = (np.random.default_rng(0).normal(scale=0.03, size=(200, 3))).astype(np.flo
 def reload_server(artifacts: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]]:
     live = tmp_path_factory.mktemp("reload") / "live"
     shutil.copytree(artifacts["a"], live)
-    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_ADMIN_API_KEY": ADMIN_KEY}
+    # 120 requests at once with retries=0: shedding (DME_MAX_WAIT_MS) off, so any failure is the reload's
+    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_ADMIN_API_KEY": ADMIN_KEY, "DME_MAX_WAIT_MS": "0"}
     with serve_in_subprocess(live, env) as url:
         yield url, live
 

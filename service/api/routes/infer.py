@@ -17,9 +17,9 @@ from fastapi.responses import Response
 from index_builder.artifact import Artifact
 from service.api.deps import check_inference_key, current_artifact
 from service.errors import OverloadedError
-from service.frames import CONVENTIONS, sensor_frame
+from service.frames import CONVENTIONS
 from service.payloads import CONTENT_TYPES, RequestError, parse_cloud_request
-from service.pipeline import Timer, dumps, infer_part, infer_scene
+from service.pipeline import Timer, dumps
 from service.runtime import Runtime
 from service.schemas import ErrorOut, PartInferenceOut, SceneInferenceOut
 
@@ -176,21 +176,7 @@ async def infer_part_route(request: Request) -> Response:
         s = runtime.settings
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, False, s.body_timeout_s)
         timer.lap("parse")
-        return await infer_part(
-            art,
-            runtime.batcher,
-            runtime.cpu_executor,
-            req.points,
-            req.instructions[0],
-            req.k,
-            req.frame,
-            timer,
-            inline_max_points=runtime.inline_part_points(),
-            speed=runtime.speed,
-            frame_id=req.frame_id,
-            decode=req.decode,
-            mbr_temperature=s.mbr_temperature,
-        )
+        return await runtime.pipeline(art).part(req, timer)
 
     return await _serve(request, False, answer)
 
@@ -208,24 +194,6 @@ async def infer_scene_route(request: Request) -> Response:
         alternatives = _alternatives(request)
         req = await parse_cloud_request(request, s.max_body_bytes, s.max_points, s.top_k_cap, True, s.body_timeout_s)
         timer.lap("parse")
-        return await infer_scene(
-            art,
-            runtime.batcher,
-            runtime.cpu_executor,
-            runtime.cpu_executor,
-            req.points,
-            req.instructions,
-            req.k,
-            req.sensor_origin,
-            timer,
-            sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
-            req.rows,
-            runtime.speed,
-            req.decode,
-            s.mbr_temperature,
-            alternatives,
-            refine=req.refine or s.refine,
-            segmentation_threads=s.segmentation_workers,
-        )
+        return await runtime.pipeline(art).scene(req, timer, alternatives)
 
     return await _serve(request, True, answer)
