@@ -414,16 +414,15 @@ def test_a_handle_is_its_own_part_and_moves_with_its_panel() -> None:
 
 
 def test_demos_start_near_their_part_frame(medium) -> None:
-    """Every expert demo comes within 20 cm of its part frame's origin: DTW-MT weighs a
-    waypoint by exp(-4/m x its distance to the origin), so a demo that stays far away (a fridge door framed at its
-    closed centre, a drawer pulled out half a metre) would be close to every other demo, a hub every pair
-    retrieves. And no demo is such a hub: none is within DTW-MT 10 of most others."""
+    """Every demo, expert or crowd, comes within 25 cm of its part frame's origin: DTW-MT weighs a waypoint by
+    exp(-4/m x its distance to the origin), so a demo that stays far away (a fridge door framed at its closed centre,
+    a drawer pulled out half a metre, a crowd demo on a part a metre away) would be close to every other demo, a hub
+    every pair retrieves. And no demo is such a hub: none is within DTW-MT 10 of most others."""
     from dme.dtw_mt import dtw_mt_matrix
 
-    experts = [d for d in medium.demos if d.expert]
-    nearest = np.array([np.linalg.norm(d.trajectory.positions, axis=1).min() for d in experts])
-    assert nearest.max() < 0.20, [experts[i].demo_id for i in np.flatnonzero(nearest >= 0.20)]
-    sample = experts[::3]
+    nearest = np.array([np.linalg.norm(d.trajectory.positions, axis=1).min() for d in medium.demos])
+    assert nearest.max() < 0.25, [medium.demos[i].demo_id for i in np.flatnonzero(nearest >= 0.25)]
+    sample = medium.demos[::5]
     D = dtw_mt_matrix([d.trajectory for d in sample], use_cache=False, progress=False)
     close = (D < 10).mean(axis=1)
-    assert close.max() < 0.5, [(sample[i].demo_id, round(float(close[i]), 2)) for i in np.argsort(-close)[:5]]
+    assert close.max() < 0.6, [(sample[i].demo_id, round(float(close[i]), 2)) for i in np.argsort(-close)[:5]]

@@ -70,6 +70,7 @@ from dme.data.types import Demonstration, Instruction, Manual, Pair, Part, Scene
 
 N_FOLDS = 5
 WORLDS = ("robobarista", "household")
+OTHER_PART_NEAR_M = 0.25  # household: a crowd demo on the wrong part picks one within this distance
 
 
 @dataclass(frozen=True)
@@ -223,6 +224,10 @@ def generate(config: SyntheticConfig | None = None, progress: bool = False) -> D
                 other = None
                 if wrong == "other_part":
                     others = [x for x in object_pairs if x[0] != pid]
+                    if household:  # a neighbouring part (the knob beside it), not one a metre away: a demo that
+                        # far from its frame's origin would be a DTW-MT hub (docs/method.md section 1)
+                        at = part.frame[:3, 3]
+                        others = [x for x in others if np.linalg.norm(x[1].frame[:3, 3] - at) < OTHER_PART_NEAR_M]
                     if others:
                         o = others[int(drng.integers(len(others)))]
                         other = (o[1], o[2], o[3])
