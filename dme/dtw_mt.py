@@ -200,7 +200,7 @@ def _dtw_pair(
     return D[n - 1, m - 1] / length, length
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, nogil=True)  # nogil: a build runs it beside other work
 def _dtw_pairs(
     ia: np.ndarray,
     ib: np.ndarray,

@@ -16,6 +16,7 @@ import platform
 import shutil
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -261,10 +262,14 @@ def build_artifact(
         library.save(tmp)
         faiss.write_index(index, str(tmp / INDEX_FILE))
         shutil.copytree(ckpt, tmp / MODEL_DIR)
-        has_dtw = write_library_dtw(trajs, tmp, config.dtw_matrix_max)
-        has_segments = config.segments and build_segment_database(
-            ds, tmp, config.ranking_language, config.segmentation, config.ranking
-        )
+        # The DTW-MT matrix (a numba kernel that releases the GIL) runs beside the segment database (segmenting
+        # the training scenes): the two longest steps of a build overlap on a 2-core machine.
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="dtw-mt") as pool:
+            dtw_job = pool.submit(write_library_dtw, trajs, tmp, config.dtw_matrix_max)
+            has_segments = config.segments and build_segment_database(
+                ds, tmp, config.ranking_language, config.segmentation, config.ranking
+            )
+            has_dtw = dtw_job.result()
         cfg = asdict(config)
         cfg["index"] = config.index.to_json()
         info = {
