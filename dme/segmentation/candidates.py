@@ -26,7 +26,8 @@ Pipeline (Open3D where it has the operation, numpy for what it lacks):
 8. two parameter sets (``scales``) run on the same normals cache; near-identical candidates (IoU ≥ ``dedup_iou``)
    are merged, keeping the first;
 9. optional (``panels``): large flat parts — drawer fronts, doors, sashes — as smooth regions cut at steps and
-   normal changes, bare and with the candidates standing on them (:mod:`.panels`);
+   normal changes, at the seams of the full-resolution points and into equal horizontal strips, bare and with the
+   candidates standing on them (:mod:`.panels`);
 10. every candidate is mapped back to the rows of the input cloud, and gets a part frame (:mod:`.frames`).
 
 Run the tests: ``pytest tests/segmentation/test_candidates.py``; timing: ``python benchmarks/bench_segmentation.py``.
@@ -136,7 +137,7 @@ class Candidate:
     points: np.ndarray  # (m, 3) float32, scene frame
     frame: np.ndarray  # (4, 4) T_scene_part
     body_normal: np.ndarray  # (3,) unit normal of the body surface behind the candidate, towards the sensor
-    scale: int  # index of the parameter set that produced it
+    scale: int  # index of the parameter set that produced it (len(scales): a panel)
     voxels: np.ndarray = field(repr=False)  # (k,) indices into the down-sampled cloud
 
     def __len__(self) -> int:
@@ -418,9 +419,12 @@ def generate_candidates(
     if cfg.panels:
         with _timed(t, "panels"):
             small = normals[cfg.scales[0].radius_small]
+            voxel_kept = np.full(len(down), -1, np.int64)
+            voxel_kept[kidx] = np.arange(kidx.size)
             found = panel_items(
-                kpts, small, dons[0], origin, [it[1] for it in completed], cfg.panel, np.asarray(cfg.up, np.float64)
-            )
+                kpts, small, dons[0], origin, [it[1] for it in completed], cfg.panel, np.asarray(cfg.up, np.float64),
+                dense=(pts, voxel_kept[down_index]),
+            )  # fmt: skip
             completed = _deduplicate(completed + [(len(cfg.scales), v, n, c) for v, n, c in found], cfg.dedup_iou)
     with _timed(t, "frames"):
         candidates = []

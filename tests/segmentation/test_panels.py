@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from dme.segmentation.candidates import SegmentationConfig, candidate_iou, generate_candidates
-from dme.segmentation.panels import PanelConfig, smooth_regions
+from dme.segmentation.panels import PanelConfig, seam_positions, smooth_regions
 
 
 def _grid(x: tuple[float, float], z: tuple[float, float], y: float, step: float = 0.003) -> np.ndarray:
@@ -91,3 +91,63 @@ def test_folded_panels_give_an_open_drawer() -> None:
     best = max(out, key=lambda c: candidate_iou(c.indices, drawer))
     assert candidate_iou(best.indices, drawer) >= 0.8
     assert best.frame[:3, 2] @ np.array([0.0, -1.0, 0.0]) > 0.95  # framed on the upright face, the front
+
+
+def flush_chest(gap: float = 0.003, step: float = 0.0015) -> tuple[np.ndarray, list[np.ndarray]]:
+    """(points, drawer masks): three 40 × 8 cm drawer fronts flush in one face (y = 0), stacked with ``gap`` mm
+    gaps whose returns come from 3 cm behind the face; a sensor-like grid of ``step`` spacing, holes, depth noise."""
+    rng = np.random.default_rng(1)
+    face = _grid((-0.2, 0.2), (0.0, 0.24 + 2 * gap), 0.0, step)
+    z = face[:, 2]
+    which = np.full(len(face), -1)
+    for k in range(3):
+        lo = k * (0.08 + gap)
+        which[(z >= lo) & (z < lo + 0.08)] = k
+    in_gap = which < 0
+    face[in_gap, 1] = 0.03  # the rays through a gap hit the carcass behind
+    keep = rng.random(len(face)) > 0.05  # scattered lost returns
+    face, which = face[keep], which[keep]
+    face[:, 1] += rng.normal(scale=0.0008, size=len(face))
+    body = _grid((-0.3, 0.3), (-0.1, -0.01), 0.02, step)  # the plinth below the drawers, 2 cm recessed
+    pts = np.concatenate([face, body])
+    labels = np.concatenate([which, np.full(len(body), -1)])
+    return pts, [labels == k for k in range(3)]
+
+
+def test_seams_split_flush_drawer_fronts() -> None:
+    pts, drawers = flush_chest()
+    cfg = replace(SegmentationConfig(remove_planes=False), panels=True)
+    out = generate_candidates(pts, np.array([0.1, -1.0, 0.4]), cfg).candidates
+    for k, mask in enumerate(drawers):
+        assert max(candidate_iou(c.indices, mask) for c in out) >= 0.8, f"drawer {k}"
+    # without seams the 3 mm gaps close at the 4 mm down-sampling: one panel holds all three fronts
+    flat = replace(cfg, panel=PanelConfig(seams=False, strips=()))
+    merged = generate_candidates(pts, np.array([0.1, -1.0, 0.4]), flat).candidates
+    assert max(candidate_iou(c.indices, drawers[1]) for c in merged) < 0.5
+
+
+def test_no_seams_on_a_plain_panel_with_holes() -> None:
+    rng = np.random.default_rng(2)
+    face = _grid((-0.2, 0.2), (0.0, 0.3), 0.0, 0.0015)
+    face = face[rng.random(len(face)) > 0.2]  # a fifth of the returns lost, scattered
+    holes = np.linalg.norm(face[:, [0, 2]] - np.array([0.05, 0.15]), axis=1) < 0.006  # a 12 mm hole
+    face = face[~holes]
+    assert seam_positions(face[:, 2], 0.0015 / np.sqrt(0.8)) == []
+    assert seam_positions(face[:, 0], 0.0015 / np.sqrt(0.8)) == []
+    # a seam: a 3 mm line without returns across the panel
+    cut = face[np.abs(face[:, 2] - 0.12) > 0.0015]
+    (found,) = seam_positions(cut[:, 2], 0.0015 / np.sqrt(0.8))
+    assert abs(found - 0.12) < 0.002
+
+
+def test_equal_strips_cut_fronts_that_meet_without_a_gap() -> None:
+    """Fronts modelled as one face (no gap at all, as some appliance meshes are): no seam can be seen, so the
+    equal-strip hypotheses offer each third of the face."""
+    pts, drawers = flush_chest(gap=0.0)
+    cfg = replace(SegmentationConfig(remove_planes=False), panels=True)
+    out = generate_candidates(pts, np.array([0.1, -1.0, 0.4]), cfg).candidates
+    for k, mask in enumerate(drawers):
+        assert max(candidate_iou(c.indices, mask) for c in out) >= 0.8, f"drawer {k}"
+    none = replace(cfg, panel=PanelConfig(strips=()))
+    merged = generate_candidates(pts, np.array([0.1, -1.0, 0.4]), none).candidates
+    assert max(candidate_iou(c.indices, drawers[1]) for c in merged) < 0.5
