@@ -64,9 +64,15 @@ def segment(
 
 
 def choose(
-    artifact: Artifact, cands: list[Any], points: np.ndarray, origin: np.ndarray, instructions: Sequence[str]
+    artifact: Artifact,
+    cands: list[Any],
+    points: np.ndarray,
+    origin: np.ndarray,
+    instructions: Sequence[str],
+    threads: int = 1,
 ) -> list[tuple[Any, float]]:
-    """The chosen candidate and its (renormalised) ranking score for each instruction, in step order."""
+    """The chosen candidate and its (renormalised) ranking score for each instruction, in step order; ``threads``
+    for the candidates' grids."""
     db = artifact.segments
     if db is None:
         raise NoSegmentDatabaseError(
@@ -75,7 +81,7 @@ def choose(
         )
     from dme.segmentation.scoring import choose_parts_for_manual
 
-    picks = choose_parts_for_manual(points, cands, [tokenize(t) for t in instructions], db, origin)
+    picks = choose_parts_for_manual(points, cands, [tokenize(t) for t in instructions], db, origin, threads=threads)
     return [(cands[i], float(s)) for i, s in picks]
 
 

@@ -16,7 +16,8 @@
 | ``DME_TOP_K_CAP`` | 10 | largest ``k`` a request may ask for (422 above) |
 | ``DME_TORCH_THREADS`` / ``DME_FAISS_THREADS`` | 1 / 1 | intra-op threads, pinned at start-up |
 | ``DME_EMBED_PRECISION`` | ``fp32`` | query embedding (Φ_PL): ``fp32``, ``bf16`` or ``int8``; library stays fp32 (*) |
-| ``DME_SEGMENTATION_WORKERS`` | 1 | threads for Open3D/segmentation and input preparation |
+| ``DME_SEGMENTATION_WORKERS`` | 1 | threads for segmentation and input preparation (requests at once) |
+| ``DME_SEGMENTATION_THREADS`` | 0 | Open3D's threads within one segmentation; 0 = the CPUs this process may use |
 | ``DME_INLINE_PART_POINTS`` | 4,096 | parts of at most this many points get their grids on the event loop (**) |
 | ``DME_BATCH_MAX_SIZE`` / ``DME_BATCH_MAX_DELAY_MS`` | 64 / 2.0 | micro-batching: max batch, max wait (ms) |
 | ``DME_MAX_QUEUE`` | 2 × batch max size | inference requests in flight per worker; more → 429 + ``Retry-After`` |
@@ -45,6 +46,7 @@ precision the CPU or the model cannot run refuses the artifact (``/readyz`` says
 
 from __future__ import annotations
 
+import os
 from typing import Literal
 
 from pydantic import Field, SecretStr, model_validator
@@ -72,6 +74,14 @@ class Settings(BaseSettings):
     faiss_threads: int = Field(1, ge=1)
     embed_precision: Literal["fp32", "bf16", "int8"] = "fp32"  # dme.model.checkpoint.PRECISIONS
     segmentation_workers: int = Field(1, ge=1)
+    segmentation_threads: int = Field(0, ge=0)  # Open3D threads per segmentation; 0 = the usable CPUs
+
+    def open3d_threads(self) -> int:
+        """Open3D's threads per segmentation: ``segmentation_threads``, or the CPUs this process may run on."""
+        if self.segmentation_threads:
+            return self.segmentation_threads
+        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
     inline_part_points: int = Field(4096, ge=0)
     batch_max_size: int = Field(64, ge=1)
     batch_max_delay_ms: float = Field(2.0, ge=0.0)

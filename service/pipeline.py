@@ -311,7 +311,7 @@ async def infer_scene(
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
     ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores);
-    ``segmentation_threads``: Open3D's threads per segmentation (``DME_SEGMENTATION_WORKERS``).
+    ``segmentation_threads``: the threads of one request's segmentation and ranking (``DME_SEGMENTATION_THREADS``).
     ``refine``: pose refinement of each hit's frame, and its executor fields (:mod:`service.execution`)."""
     from service import execution, segmenter
 
@@ -334,11 +334,18 @@ async def infer_scene(
     if alternatives > 0:  # the same choice, plus the runners-up of the same ranking pass
         choices, runners_up = await loop.run_in_executor(
             seg_executor, segmenter.choose_with_alternatives, artifact, candidates, points, origin,
-            list(instructions), alternatives,
+            list(instructions), alternatives, segmentation_threads,
         )  # fmt: skip
     else:
         choices = await loop.run_in_executor(
-            seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions)
+            seg_executor,
+            segmenter.choose,
+            artifact,
+            candidates,
+            points,
+            origin,
+            list(instructions),
+            segmentation_threads,
         )
     timer.lap("ranking")
     steps = []

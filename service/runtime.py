@@ -174,7 +174,7 @@ class Runtime:
         s = self.settings
         return Pipeline(
             artifact, self.batcher, self.cpu_executor, self.cpu_executor, self.speed, self.inline_part_points(),
-            s.mbr_temperature, s.segmentation_workers, s.refine,
+            s.mbr_temperature, s.open3d_threads(), s.refine,
         )  # fmt: skip
 
     def inline_part_points(self) -> int:

@@ -16,6 +16,7 @@ Run the tests: ``pytest tests/segmentation/test_ranking.py``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy import ndimage, sparse
@@ -76,6 +77,11 @@ def sparse_grids(grids: Sequence[np.ndarray]) -> sparse.csr_matrix:
     return sparse.csr_matrix((data, indices, indptr), shape=(len(rows), GRID_DIM))
 
 
-def candidate_grids(candidates: Sequence[object]) -> sparse.csr_matrix:
-    """Sparse grids of candidates (objects with ``part_points()``, e.g. :class:`~.candidates.Candidate`)."""
-    return sparse_grids([segment_grid(c.part_points()) for c in candidates])  # type: ignore[attr-defined]
+def candidate_grids(candidates: Sequence[object], threads: int = 1) -> sparse.csr_matrix:
+    """Sparse grids of candidates (objects with ``part_points()``, e.g. :class:`~.candidates.Candidate`);
+    ``threads`` > 1 computes them on that many threads (the convolutions release the GIL: ~1.8× on 2 cores)."""
+    clouds = [c.part_points() for c in candidates]  # type: ignore[attr-defined]
+    if threads > 1 and len(clouds) > 1:
+        with ThreadPoolExecutor(min(threads, len(clouds)), thread_name_prefix="dme-grids") as pool:
+            return sparse_grids(list(pool.map(segment_grid, clouds)))
+    return sparse_grids([segment_grid(p) for p in clouds])

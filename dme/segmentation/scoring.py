@@ -130,11 +130,12 @@ def step_probabilities(
     db: SegmentDatabase,
     sensor_origin: np.ndarray | None = None,
     pointed: Sequence[np.ndarray | None] | None = None,
+    threads: int = 1,
 ) -> np.ndarray:
     """(steps, C): per manual step the candidates' ψ clipped at 0 and renormalised over the candidates (ψ⁺ / Σψ⁺;
     uniform when every ψ is 0) — what :func:`choose_parts_for_manual` picks from, for callers that also want the
-    runners-up."""
-    grids = candidate_grids(candidates)
+    runners-up; ``threads``: for the candidates' grids (:func:`.grid_features.candidate_grids`)."""
+    grids = candidate_grids(candidates, threads)
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     feats = candidate_features(scene_points, candidates, origin)
     sized = db.config.size_sigma > 0 and db.extents is not None
@@ -157,6 +158,7 @@ def choose_parts_for_manual(
     sensor_origin: np.ndarray | None = None,
     pointed: Sequence[np.ndarray | None] | None = None,
     distinct: bool = False,
+    threads: int = 1,
 ) -> list[tuple[int, float]]:
     """One candidate per manual step: ``[(candidate_index, renormalised score), ...]`` in step order.
 
@@ -169,7 +171,7 @@ def choose_parts_for_manual(
         return []
     if not candidates:
         return [(-1, 0.0) for _ in steps_tokens]
-    p = step_probabilities(scene_points, candidates, steps_tokens, db, sensor_origin, pointed)
+    p = step_probabilities(scene_points, candidates, steps_tokens, db, sensor_origin, pointed, threads)
     if distinct and p.shape[1] >= p.shape[0]:
         rows, cols = linear_sum_assignment(-np.log(p + 1e-12))
         choice = dict(zip(rows.tolist(), cols.tolist(), strict=True))

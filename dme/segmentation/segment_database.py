@@ -122,8 +122,15 @@ class SegmentDatabase:
 
     # ---- queries ---------------------------------------------------------------------------------------------
     def grid_similarities(self, candidate_grids: sparse.csr_matrix) -> np.ndarray:
-        """(C, S) cosine similarities of candidate grids (rows of :func:`sparse_grids`) to every segment."""
-        return np.asarray((candidate_grids @ self.grids.T).todense(), np.float64)
+        """(C, S) cosine similarities of candidate grids (rows of :func:`sparse_grids`) to every segment: the
+        database's sparse grids times the candidates' grids made dense, 64 candidates (32 MB) at a time — half the
+        time of the sparse × sparse product, which converts the transposed database on every call."""
+        c = candidate_grids.shape[0]
+        out = np.empty((c, len(self)), np.float64)
+        for i in range(0, c, 64):
+            dense = candidate_grids[i : i + 64].toarray()
+            out[i : i + 64] = (self.grids @ dense.T).T
+        return out
 
     def language_similarities(self, tokens: Sequence[str]) -> np.ndarray:
         """(I,) similarity of the query to every training instruction (``config.language``): the cosine of tf-idf

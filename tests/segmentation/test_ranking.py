@@ -11,7 +11,7 @@ from dme.data.types import Scene
 from dme.grids_reference import block_average, full_grid
 from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig
-from dme.segmentation.grid_features import segment_grid, sparse_grids
+from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse_grids
 from dme.segmentation.scenes import SceneSegmentation, segment_scene
 from dme.segmentation.scoring import choose_parts_for_manual, rank_candidates
 from dme.segmentation.segment_database import SegmentDatabase
@@ -89,6 +89,16 @@ def test_segment_grid_is_the_block_averaged_full_grid() -> None:
     s = sparse_grids([segment_grid(a), segment_grid(b)])
     cos_ours = float((s @ s.T).toarray()[0, 1])
     assert abs(cos_ours - cos_full) < 0.06
+
+
+def test_candidate_grids_on_threads_and_grid_similarities_match_the_sparse_product(train_and_test) -> None:
+    _, test = train_and_test
+    cands = test.candidates
+    assert len(cands) > 2
+    one, two = candidate_grids(cands), candidate_grids(cands, threads=2)
+    assert (one != two).nnz == 0  # the same grids, in the same order
+    db = SegmentDatabase.from_segments([c.part_points() for c in cands], [True] * len(cands), [(0, ("push",))])
+    np.testing.assert_allclose(db.grid_similarities(one), (one @ db.grids.T).toarray(), atol=1e-6)
 
 
 def test_database_round_trip(tmp_path: Path, train_and_test) -> None:
