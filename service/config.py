@@ -28,6 +28,7 @@
 | ``DME_WAYPOINT_ANGULAR_SPEED_RAD_S`` | 0.5 | waypoint timing: rotation speed, rad/s |
 | ``DME_GRIPPER_CHANGE_S`` | 0.5 | waypoint timing: seconds added where the gripper state changes |
 | ``DME_MBR_TEMPERATURE`` | 0.25 | ``decode=mbr``: temperature of the consensus weights (service.decoding) |
+| ``DME_DECODE`` | ``argmax`` | decoding of a request that does not ask (``argmax``; ``mbr`` needs the DTW matrix) |
 | ``DME_REFINE`` | ``none`` | scene route: pose refinement a request gets unless it asks (``none`` or ``icp``) |
 | ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
@@ -93,6 +94,7 @@ class Settings(BaseSettings):
     waypoint_angular_speed_rad_s: float = Field(0.5, gt=0.0)
     gripper_change_s: float = Field(0.5, ge=0.0)
     mbr_temperature: float = Field(DEFAULT_MBR_TEMPERATURE, gt=0.0)  # decode=mbr (service.decoding)
+    decode: Literal["argmax", "mbr"] = "argmax"  # the default of a request that does not ask (service.decoding)
     refine: Literal["none", "icp"] = "none"  # scene route default (service.execution, index_builder.scene_path)
     api_key: SecretStr | None = None
     admin_api_key: SecretStr | None = None

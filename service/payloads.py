@@ -116,7 +116,7 @@ class CloudRequest:
     frame_convention: str | None = None  # scene route: z_up | optical (service.frames)
     T_world_sensor: np.ndarray | None = None  # scene route: (4,4)
     up: np.ndarray | None = None  # scene route: (3,)
-    decode: str = "argmax"  # argmax | mbr (service.decoding)
+    decode: str | None = None  # argmax | mbr (service.decoding); None: not asked, the server's DME_DECODE applies
     refine: str | None = None  # scene route: none | icp (service.execution); None: the server's DME_REFINE
 
 
@@ -217,11 +217,12 @@ def parse_refine(value: Any) -> str | None:
     return str(value)
 
 
-def parse_decode(value: Any) -> str:
+def parse_decode(value: Any) -> str | None:
+    """``decode`` (None: not asked, the server's default ``DME_DECODE`` applies)."""
     if value is None:
-        return "argmax"
+        return None
     if value not in ("argmax", "mbr"):
-        raise RequestError(422, f"decode: {value!r} is unknown; use argmax (the default) or mbr (consensus)")
+        raise RequestError(422, f"decode: {value!r} is unknown; use argmax or mbr (consensus)")
     return str(value)
 
 

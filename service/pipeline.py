@@ -402,12 +402,14 @@ class Pipeline:
     mbr_temperature: float
     segmentation_threads: int
     default_refine: str
+    default_decode: str = "argmax"
 
     async def part(self, req: CloudRequest, timer: Timer) -> dict[str, Any]:
         """The part route's answer to ``req`` (its points in the part frame)."""
         return await infer_part(
             self.artifact, self.batcher, self.executor, req.points, req.instructions[0], req.k, req.frame, timer,
-            inline_max_points=self.inline_max_points, speed=self.speed, frame_id=req.frame_id, decode=req.decode,
+            inline_max_points=self.inline_max_points, speed=self.speed, frame_id=req.frame_id,
+            decode=req.decode or self.default_decode,
             mbr_temperature=self.mbr_temperature,
         )  # fmt: skip
 
@@ -416,6 +418,6 @@ class Pipeline:
         return await infer_scene(
             self.artifact, self.batcher, self.executor, self.seg_executor, req.points, req.instructions, req.k,
             req.sensor_origin, timer, sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
-            req.rows, self.speed, req.decode, self.mbr_temperature, alternatives,
+            req.rows, self.speed, req.decode or self.default_decode, self.mbr_temperature, alternatives,
             refine=req.refine or self.default_refine, segmentation_threads=self.segmentation_threads,
         )  # fmt: skip

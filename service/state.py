@@ -49,9 +49,12 @@ def warm_up(artifact: Artifact) -> None:
 
 
 class ArtifactHolder:
-    def __init__(self, model_loader: ModelLoader | None = None, precision: str = "fp32") -> None:
+    def __init__(
+        self, model_loader: ModelLoader | None = None, precision: str = "fp32", decode: str = "argmax"
+    ) -> None:
         self.model_loader = model_loader
         self.precision = precision
+        self.decode = decode  # the server's default decoding: an artifact that cannot run it is refused
         self._current: Artifact | None = None
         self._lock = asyncio.Lock()
         self.last_error: str | None = None
@@ -67,6 +70,11 @@ class ArtifactHolder:
 
     def load_sync(self, path: Path | str) -> Artifact:
         art = load_artifact(path, self.model_loader)
+        if self.decode == "mbr" and art.dtw is None:
+            raise ArtifactError(
+                f"{art.path}: DME_DECODE=mbr, but the artifact has no library DTW-MT matrix (dtw_mt.npy); rebuild it "
+                "with dme build-index, or serve it with DME_DECODE=argmax"
+            )
         apply_precision(art, self.precision)
         warm_up(art)
         return art

@@ -7,6 +7,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -83,3 +85,22 @@ def test_unknown_decode_and_artifact_without_matrix_are_422(client: TestClient) 
     with pytest.raises(ArtifactMismatchError, match="no library DTW-MT matrix"):
         check_decode(dataclasses.replace(art, dtw=None), "mbr")
     check_decode(dataclasses.replace(art, dtw=None), "argmax")
+
+
+def test_server_default_decode(artifacts: dict[str, Path], tmp_path: Path) -> None:
+    """DME_DECODE=mbr: a request that does not ask gets mbr, one that asks for argmax gets argmax; an artifact
+    without the DTW-MT matrix is refused (not ready, the reason in /readyz) instead of failing every request."""
+    settings = Settings(artifact=str(artifacts["a"]), model_loader=LINEAR_LOADER, decode="mbr")
+    with TestClient(create_app(settings)) as c:
+        assert part(c)["decode"] == "mbr"
+        assert part(c, decode="argmax")["decode"] == "argmax"
+    bare = tmp_path / "bare"
+    shutil.copytree(artifacts["a"], bare)
+    (bare / "dtw_mt.npy").unlink()
+    manifest = bare / "manifest.json"
+    doc = json.loads(manifest.read_text())
+    doc["files"].pop("dtw_mt.npy", None)
+    manifest.write_text(json.dumps(doc))
+    with TestClient(create_app(Settings(artifact=str(bare), model_loader=LINEAR_LOADER, decode="mbr"))) as c:
+        r = c.get("/readyz")
+        assert r.status_code == 503 and "DME_DECODE=mbr" in r.json()["detail"]

@@ -55,8 +55,9 @@ def _body(scene: bool) -> dict[str, Any]:
         "k": {"type": "integer", "minimum": 1, "default": 1},
     }
     props["decode"] = {
-        "type": "string", "enum": ["argmax", "mbr"], "default": "argmax",
-        "description": "argmax: highest similarity first; mbr: least expected DTW-MT first (consensus)",
+        "type": "string", "enum": ["argmax", "mbr"],
+        "description": "argmax: highest similarity first; mbr: least expected DTW-MT first (consensus); "
+        "when absent, the server's DME_DECODE (argmax unless set)",
     }  # fmt: skip
     props["frame_id"] = {"type": "string", "maxLength": 256, "description": "echoed in the answer (e.g. a tf frame)"}
     if scene:
