@@ -23,8 +23,13 @@ else
     log "training a default model on the synthetic dataset (fold all) → $CKPT"
     "$PY" -m dme.cli train --dataset synthetic --fold all --out "$CKPT"
   fi
+  # the numba kernels (the service's grids, the build's DTW-MT) compile into numba's cache in a process of their
+  # own, on the core the build's first, single-threaded steps leave idle (dme/utils/warm_kernels.py)
+  "$PY" -m dme.utils.warm_kernels &
+  WARM=$!
   log "building the index → $ART"
   "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset synthetic --out "$ART"
+  wait "$WARM" || log "kernel warm-up failed (the service compiles them itself)"
 fi
 
 if [ "${1:-}" = "--build-only" ]; then exit 0; fi

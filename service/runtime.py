@@ -10,6 +10,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+from dme.utils.warm_kernels import warm_grid_kernels
 from index_builder.artifact import Artifact, ModelLoader
 from service import reload_sync
 from service.admission import AdmissionPolicy, Patience
@@ -33,21 +34,6 @@ def pin_threads(settings: Settings) -> None:
     with contextlib.suppress(RuntimeError):  # already set in this process (e.g. a second app in tests)
         torch.set_num_interop_threads(1)
     faiss.omp_set_num_threads(settings.faiss_threads)
-
-
-def warm_grid_kernels() -> None:
-    """Compile (or load from numba's cache) the kernels of :func:`dme.grids.compact_grids` (spreading, block sums,
-    ray-traced fill) and the LZF decompressor before the first request needs them (0.1–1 s cached, a few seconds
-    cold)."""
-    import numpy as np
-
-    from dme.grids import compact_grids
-
-    rng = np.random.default_rng(0)
-    compact_grids(rng.normal(0, 0.01, (50, 3)), rng.uniform(-0.2, 0.2, (2000, 3)), np.array([0.0, 0.0, -1.0]))
-    from dme.geometry.pointcloud_io import lzf_decompress
-
-    lzf_decompress(b"\x00a", 1)  # PCD binary_compressed bodies (numba, cached like the grid kernels)
 
 
 def resolve_loader(spec: str) -> ModelLoader:
