@@ -195,7 +195,7 @@ def _tree_cpu_seconds(pid: int) -> float:
 @contextlib.contextmanager
 def serve_workers(artifact: Path, env: dict[str, str], workers: int) -> Iterator[tuple[str, int]]:
     """``python -m service`` with ``DME_WORKERS=N`` on a free port: (url, pid of the supervisor)."""
-    from service.testing import REPO, free_port
+    from service.testing import REPO, free_port, stop_process
 
     port = free_port()
     child_env = {**os.environ, "DME_ARTIFACT": str(artifact), "DME_LOG_LEVEL": "warning", **env}
@@ -214,12 +214,7 @@ def serve_workers(artifact: Path, env: dict[str, str], workers: int) -> Iterator
             time.sleep(0.05 if ready else 0.5)
         yield url, proc.pid
     finally:
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc, 30)
 
 
 def main() -> None:

@@ -16,7 +16,6 @@ import argparse
 import contextlib
 import os
 import re
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,13 +25,9 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from service.testing import free_port, stop_process
+
 REPO = Path(__file__).resolve().parents[1]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def one_run(repo: Path, python: str, timeout_s: float) -> dict[str, float]:
@@ -65,12 +60,7 @@ def one_run(repo: Path, python: str, timeout_s: float) -> dict[str, float]:
             if ready is None:
                 raise RuntimeError(f"{repo}: not ready within {timeout_s} s")
         finally:
-            proc.terminate()
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            stop_process(proc, 30)
         text = log_path.read_text()
     out = {"ready_s": ready}
     for key, pattern in (("dtw_s", r"DTW-MT matrix \S+ in ([\d.]+) s"), ("build_s", r"trajectories, ([\d.]+) s\)")):
