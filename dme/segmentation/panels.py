@@ -18,7 +18,7 @@ DoN lights the rims of small parts standing on a body; a door or a drawer front 
    fronts that meet without any gap (a cabinet modelled as one face) have no seam to find: the largest
    ``strip_panels`` upright panels without one are also cut into ``strips`` equal horizontal strips (the drawers
    of a chest are most often equal), and ranking (the location words) picks among them;
-5. each panel is offered bare and, when DoN candidates stand on it (a handle on a drawer front), with them
+4. each panel is offered bare and, when DoN candidates stand on it (a handle on a drawer front), with them
    (the union): the part a joint moves is the panel and its grasp feature together.
 
 The body normal of a panel candidate is the panel's own plane normal (towards the sensor) and its body surface is
@@ -67,6 +67,7 @@ class PanelConfig:
     seam_max_width: float = 0.012  # m; a wider empty band is a hole or a shadow, not a seam
     seam_min_piece: float = 0.03  # m; no piece narrower than this (nor a seam this close to the panel's edge)
     max_pieces: int = 8  # per panel (the largest)
+    max_extra: int = 40  # seam pieces and strips in all (they do not count against max_panels)
     # fronts flush without a visible gap (step 3 above): the largest strip_panels upright panels without seams are
     # also cut into equal horizontal strips, for each count in strips
     strips: tuple[int, ...] = (2, 3, 4)
@@ -127,12 +128,14 @@ def panel_items(
     up_v = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float)
     out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     bare: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    n_panels = 0
+    n_panels = n_extra = 0
     queue = [(r, True) for r in smooth_regions(points, normals, don, config)]
     while queue:
         region, whole = queue.pop(0)
-        if n_panels >= config.max_panels:
+        if whole and n_panels >= config.max_panels:
             break
+        if not whole and n_extra >= config.max_extra:
+            continue
         pts = points[region]
         c, axes, ext = _principal(pts)
         if not (config.min_extent <= ext[0] <= config.max_extent and ext[1] >= config.min_width):
@@ -149,8 +152,10 @@ def panel_items(
                 pieces = equal_strips(points, region, normal, config, up_v)
             queue[:0] = [(piece, False) for piece in pieces]
         out.append((np.sort(region), normal, c))
-        bare.append(out[-1])
-        n_panels += 1
+        if whole:  # folds join whole panels (an open drawer's front and box), not their pieces
+            bare.append(out[-1])
+        n_panels += whole
+        n_extra += not whole
         # the candidates standing on the panel: centroid inside its in-plane footprint, above its face
         lo = ((pts - c) @ axes[:2].T).min(axis=0)
         hi = ((pts - c) @ axes[:2].T).max(axis=0)

@@ -72,9 +72,13 @@ def test_panels_find_the_drawer_front_with_and_without_its_handle() -> None:
 
 def test_panels_are_bounded_in_number() -> None:
     pts, _, _ = cabinet()
-    cfg = replace(SegmentationConfig(remove_planes=False), panels=True, panel=PanelConfig(max_panels=1))
+    for extra in ({"strips": ()}, {"max_extra": 0}):  # no strips offered, or none allowed
+        cfg = replace(SegmentationConfig(remove_planes=False), panels=True, panel=PanelConfig(max_panels=1, **extra))
+        out = generate_candidates(pts, ORIGIN, cfg).candidates
+        assert sum(c.scale == len(cfg.scales) for c in out) <= 2  # one panel, bare and with what stands on it
+    cfg = replace(SegmentationConfig(remove_planes=False), panels=True, panel=PanelConfig(max_panels=1, max_extra=3))
     out = generate_candidates(pts, ORIGIN, cfg).candidates
-    assert sum(c.scale == len(cfg.scales) for c in out) <= 2  # one panel, bare and with what stands on it
+    assert sum(c.scale == len(cfg.scales) for c in out) <= 2 + 2 * 3  # + 3 strips, each bare and with the handle
 
 
 def test_folded_panels_give_an_open_drawer() -> None:
