@@ -77,12 +77,6 @@ class Settings(BaseSettings):
     segmentation_workers: int = Field(1, ge=1)
     segmentation_threads: int = Field(0, ge=0)  # Open3D threads per segmentation; 0 = the usable CPUs
 
-    def open3d_threads(self) -> int:
-        """Open3D's threads per segmentation: ``segmentation_threads``, or the CPUs this process may run on."""
-        if self.segmentation_threads:
-            return self.segmentation_threads
-        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
     inline_part_points: int = Field(4096, ge=0)
     batch_max_size: int = Field(64, ge=1)
     batch_max_delay_ms: float = Field(2.0, ge=0.0)
@@ -102,6 +96,12 @@ class Settings(BaseSettings):
     log_level: str = "info"
     access_log: bool = True  # one INFO line per request on the "dme.access" logger, with its request id
     model_loader: str | None = None  # "module:function" taking the model dir; default dme.model.checkpoint
+
+    def open3d_threads(self) -> int:
+        """Open3D's threads per segmentation: ``segmentation_threads``, or the CPUs this process may run on."""
+        if self.segmentation_threads:
+            return self.segmentation_threads
+        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
     def queue_limits(self) -> tuple[int, int]:
         """(inference requests, scene requests) admitted in flight per worker before 429s: two full micro-batches

@@ -338,15 +338,9 @@ async def infer_scene(
         )  # fmt: skip
     else:
         choices = await loop.run_in_executor(
-            seg_executor,
-            segmenter.choose,
-            artifact,
-            candidates,
-            points,
-            origin,
-            list(instructions),
+            seg_executor, segmenter.choose, artifact, candidates, points, origin, list(instructions),
             segmentation_threads,
-        )
+        )  # fmt: skip
     timer.lap("ranking")
     steps = []
     for n, (instruction, (cand, score)) in enumerate(zip(instructions, choices, strict=True)):
