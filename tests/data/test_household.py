@@ -22,6 +22,7 @@ from dme.data.synthetic.motions import (
 )
 from dme.data.synthetic.sensor import REALSENSE, SensorConfig, render
 from dme.data.synthetic.shapes import PartModel
+from dme.utils.simd import simd_family
 
 SMALL = SyntheticConfig(world="household", n_objects=12, points_per_scene=6000)
 NEW_CATEGORIES = {
@@ -68,18 +69,30 @@ def scene_digest(ds) -> str:  # type: ignore[no-untyped-def]
     return h.hexdigest()
 
 
-# Golden values: computed with this very digest on commit 95eebd9 (before the household world existed) for
-# SyntheticConfig(n_objects=6, points_per_scene=4000). The Table-I dataset must stay byte-identical for its seed;
-# if a change to the generator moves these, it changed `synthetic`.
-SYNTHETIC_CONTENT_HASH = "7ea901c05f5d4eaed3b1ca50562d62c0e00008cc279b0939519e756a13b674c9"
-SYNTHETIC_DIGEST = "f4d48243310773e9cc27c2715e5b4da444a2c78dd6968c5aafcb66684ff20bc2"
+# Golden values (content hash, scene digest) of SyntheticConfig(n_objects=6, points_per_scene=4000), per family of
+# numpy SIMD kernels (dme/utils/simd.py: the AVX-512 ones round sin/cos/exp differently in the last bit): the
+# avx512_skx pair computed with this very digest on commit 95eebd9 (before the household world existed), the
+# baseline pair on an AVX2 machine with commit 2c900ff (whose CI had passed the avx512_skx pair). The Table-I
+# dataset must stay byte-identical for its seed on each; if a change to the generator moves these, it changed
+# `synthetic`.
+SYNTHETIC_GOLDEN = {
+    "avx512_skx": (
+        "7ea901c05f5d4eaed3b1ca50562d62c0e00008cc279b0939519e756a13b674c9",
+        "f4d48243310773e9cc27c2715e5b4da444a2c78dd6968c5aafcb66684ff20bc2",
+    ),
+    "baseline": (
+        "b2f67be72f05f059c150d0d62f7c5693f2ee580b9713aea3960b02e13743749a",
+        "7434c5483f22e3654a820c5a296a3ec71e35d23a6ca1d4b8bbeb4f04789d3bc7",
+    ),
+}
 
 
 def test_synthetic_world_is_unchanged() -> None:
     ds = generate(SyntheticConfig(n_objects=6, points_per_scene=4000))
     assert ds.name == "synthetic"
-    assert ds.content_hash == SYNTHETIC_CONTENT_HASH
-    assert scene_digest(ds) == SYNTHETIC_DIGEST
+    content_hash, digest = SYNTHETIC_GOLDEN[simd_family()]
+    assert ds.content_hash == content_hash
+    assert scene_digest(ds) == digest
 
 
 def test_deterministic_for_a_seed(small) -> None:

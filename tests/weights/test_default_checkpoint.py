@@ -14,6 +14,7 @@ from dme.commands.train import add_parser, config_from_args
 from dme.data import load_dataset
 from dme.model.checkpoint import FILES, load_checkpoint
 from dme.model.config import RunConfig
+from dme.utils.simd import simd_family
 from dme.weights import DEFAULT_CHECKPOINT, TRAIN_ARGS, default_checkpoint
 
 
@@ -41,13 +42,23 @@ def test_config_is_the_training_commands() -> None:
     assert json.loads(shipped.to_json()) == json.loads(expected.to_json())
 
 
+# The embedded dataset's content hash per family of numpy SIMD kernels (dme/utils/simd.py): the checkpoint was
+# trained on an avx512_skx machine (its meta.json records that hash); the same code makes the baseline one on
+# AVX2 / SSE machines (the last bits of some coordinates differ, nothing else).
+DATA_HASHES = {
+    "avx512_skx": "2b56e939549fdef5752987aaed1ea3d7aef83e36b56ac1f3b17bfbad16740ed6",
+    "baseline": "237edba14058374cfb9398d7e35111f389df2423962869e4b7d021c2b877fd58",
+}
+
+
 def test_data_hash_is_the_embedded_datasets() -> None:
     meta = json.loads((DEFAULT_CHECKPOINT / "meta.json").read_text())
     config = command_config()
     ds = load_dataset(config.dataset, config.data_path, **config.dataset_options)
     assert meta["dataset"] == config.dataset
     assert meta["fold"] == config.fold
-    assert meta["data_content_hash"] == ds.content_hash
+    assert meta["data_content_hash"] == DATA_HASHES["avx512_skx"]  # what it was trained on
+    assert ds.content_hash == DATA_HASHES[simd_family()]  # what the command loads on this CPU
 
 
 def test_weights_load_and_embed() -> None:
