@@ -33,7 +33,8 @@ ADMIN = {"X-API-Key": ADMIN_KEY}
 def live(artifacts: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]]:
     root = tmp_path_factory.mktemp("reload-load")
     shutil.copytree(artifacts["a"], root / "live")
-    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_ADMIN_API_KEY": ADMIN_KEY}
+    # shedding off (DME_MAX_WAIT_MS=0): this is about reloads, and a 429 from the wait estimate would fail it
+    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_ADMIN_API_KEY": ADMIN_KEY, "DME_MAX_WAIT_MS": "0"}
     with serve_in_subprocess(root / "live", env) as url:
         yield url, root
 
@@ -83,19 +84,19 @@ def test_reload_under_load_drops_nothing_and_never_mixes(live: tuple[str, Path],
             while not stop.is_set():
                 t0 = time.monotonic()
                 try:
-                    if (i + n) % 4 == 3:
-                        r = c.get("/v1/trajectories/3")
-                        doc = r.json()
-                        ok = r.status_code == 200 and doc["raw_waypoints"] == trajs.get(doc["artifact_version"])
-                    else:
-                        r = infer(c)
-                        doc = r.json()
-                        ok = r.status_code == 200 and signature(doc) == refs.get(doc["artifact_version"])
-                    with lock:
-                        records.append((t0, r.json()["artifact_version"], ok))
-                        if r.status_code != 200:
+                    trajectory = (i + n) % 4 == 3
+                    r = c.get("/v1/trajectories/3") if trajectory else infer(c)
+                    if r.status_code != 200:  # an error answer has no artifact_version: record it, go on
+                        with lock:
                             failures.append(f"{r.status_code} {r.text[:200]}")
-                except httpx.HTTPError as exc:
+                        i += 1
+                        continue
+                    doc = r.json()
+                    version = doc["artifact_version"]
+                    got, want = (doc["raw_waypoints"], trajs) if trajectory else (signature(doc), refs)
+                    with lock:
+                        records.append((t0, version, got == want.get(version)))
+                except Exception as exc:  # a worker that dies must fail the test, not vanish with its records
                     with lock:
                         failures.append(repr(exc))
                 i += 1
