@@ -391,7 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=None, help="only the first N scenes")
     p.add_argument("--out", default="runs/scene-eval", help="output directory (report.json, table.md, PNGs)")
     p.add_argument("--no-png", action="store_true", help="skip the per-scene PNGs")
-    p.add_argument("--threads", type=int, default=1, help="segmentation threads (the service's default: 1)")
+    p.add_argument(
+        "--threads", type=int, default=1,
+        help="segmentation threads (default 1; the service uses every usable CPU, DME_SEGMENTATION_THREADS)",
+    )  # fmt: skip
     p.add_argument("--model-loader", default=None, help="module:function loading the checkpoint (tests)")
     p.add_argument(
         "--merge",
