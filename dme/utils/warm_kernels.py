@@ -1,8 +1,8 @@
 """Compile the numba kernels into numba's on-disk cache before their first use: the occupancy-grid kernels the
 service needs for every request, the LZF decompressor of binary-compressed PCD bodies and the DTW-MT all-pairs
 kernel of ``dme build-index``. On a fresh clone they compile in ~12 s (cached: ~1 s), so ``scripts/serve_default.sh``
-runs this in a process of its own beside the build (whose first minute is single-threaded: the dataset), and the
-build and the service then load the kernels from the cache.
+runs this in a process of its own beside the build (whose first steps, loading the checkpoint and generating the
+dataset, use one core), and the build and the service then load the kernels from the cache.
 
     python -m dme.utils.warm_kernels
 """
