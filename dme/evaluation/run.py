@@ -39,6 +39,7 @@ class FoldResult:
     curve: list[float]  # accuracy (%) at each of CURVE_THRESHOLDS
     fit_seconds: float
     predict_seconds: float
+    chosen: dict[str, float] = field(default_factory=dict)  # settings the method chose on validation data
 
 
 @dataclass
@@ -209,6 +210,8 @@ def evaluate(
             if not np.isin(picks, split.pool).all():
                 raise ValueError(f"{method.name}: picked a trajectory outside the training pool")
             fold_result, preds = score_fold(split, method, picks, fit_s, predict_s)
+            if hasattr(method, "chosen_settings"):
+                fold_result.chosen = method.chosen_settings()
             res = results.setdefault(method.name, MethodResult(method.name))
             res.folds.append(fold_result)
             res.predictions.extend(preds)
@@ -217,6 +220,7 @@ def evaluate(
                 tqdm.write(
                     f"fold {split.fold} {method.name:>16}: DTW-MT {fold_result.dtw_per_instruction:6.2f}  "
                     f"acc {fold_result.accuracy:5.1f}%  ({len(split.test_pairs)} pairs, fit {fit_s:.1f}s)"
+                    + "".join(f"  {k}={v:g}" for k, v in fold_result.chosen.items())
                 )
     bar.close()
     return EvaluationResult(

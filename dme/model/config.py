@@ -100,9 +100,18 @@ class TrainConfig:
     # "argmax" (the paper) or "mbr" (consensus: least expected DTW-MT, dme.evaluation.decoding)
     decode: str = "argmax"
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE
+    # at prediction, the scores fused with the language similarity of each pool demo's instruction to the query
+    # (dme.evaluation.fusion, not in the paper): 0 = off; a weight γ; "auto" = γ chosen per fold on the validation
+    # objects from fusion.AUTO_WEIGHTS; fusion_language: bow | minilm | both
+    lang_fusion: float | str = 0.0
+    fusion_language: str = "bow"
 
     def __post_init__(self) -> None:
         _choice("train.margin", self.margin, MARGIN_MODES)
+        weight = self.lang_fusion
+        if weight != "auto" and (isinstance(weight, bool | str) or not weight >= 0):
+            raise ValueError(f"train.lang_fusion: {self.lang_fusion!r} must be a weight >= 0 or auto")
+        _choice("train.fusion_language", self.fusion_language, LANGUAGES)
         _choice("train.decode", self.decode, DECODINGS)
         if not self.mbr_temperature > 0:
             raise ValueError(f"train.mbr_temperature: {self.mbr_temperature} must be > 0")

@@ -8,6 +8,9 @@
 
 ``predict`` embeds the split's pool trajectories and picks, per pair, the pool demo with the highest similarity
 (``train.decode="argmax"``, the paper) or the consensus pick of the ranking (``"mbr"``, dme.evaluation.decoding).
+With ``train.lang_fusion`` the scores are first fused with the language similarity of each pool demo's instruction
+to the query (:mod:`dme.evaluation.fusion`); ``"auto"`` chooses the weight on the split's validation objects after
+training (:attr:`DMEMethod.fusion_weight`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ import torch
 
 from dme.data.dataset import Dataset
 from dme.evaluation.decoding import decode
+from dme.evaluation.fusion import AUTO_WEIGHTS, fuse, language_vectors
 from dme.evaluation.protocol import FoldSplit, ProtocolConfig, dataset_dtw_matrix, pair_target
+from dme.evaluation.run import ACCURACY_THRESHOLD
 from dme.model.config import METHOD_VARIANTS, RunConfig, config_for_method
 from dme.model.data import pair_inputs_for
 from dme.model.inputs import demo_encodings
@@ -47,6 +52,7 @@ class DMEMethod:
     config: RunConfig
     name: str = ""
     trained: TrainedModel | None = field(default=None, repr=False)
+    fusion_weight: float = 0.0  # the language-fusion weight in use (train.lang_fusion, or chosen by "auto")
 
     def __post_init__(self) -> None:
         self.name = self.name or self.config.method
@@ -58,6 +64,55 @@ class DMEMethod:
 
     def fit(self, split: FoldSplit) -> None:
         self.trained = fit_split(split, self.config)
+        weight = self.config.train.lang_fusion
+        self.fusion_weight = self.choose_fusion(split) if weight == "auto" else float(weight)
+
+    def chosen_settings(self) -> dict[str, float]:
+        """What this fold chose on its validation objects (recorded per fold in the report)."""
+        return {"train.lang_fusion": self.fusion_weight} if self.config.train.lang_fusion == "auto" else {}
+
+    def language_similarities(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
+        """(len(pair_ids), len(split.pool)) language similarity (``train.fusion_language``, over the training
+        vocabulary) of each pair's instruction to each pool demo's instruction."""
+        if self.trained is None:
+            raise RuntimeError(f"{self.name}: language_similarities() before fit()")
+        from dme.language_encoder import instruction_text
+
+        ds, language = split.dataset, self.config.train.fusion_language
+        pool_pairs = [ds.demos[int(r)].pair_id for r in split.pool]
+        unique = sorted(set(pool_pairs))
+        column = {p: i for i, p in enumerate(unique)}
+
+        def vectors(ids: Sequence[int]) -> np.ndarray:
+            instr = [ds.pair_by_id[p].instruction for p in ids]
+            texts = [instruction_text(i) for i in instr] if language != "bow" else None
+            return language_vectors(self.trained.vocab, language, [i.tokens for i in instr], texts)  # type: ignore[union-attr]
+
+        sims = vectors(list(pair_ids)) @ vectors(unique).T
+        return sims[:, [column[p] for p in pool_pairs]]
+
+    def choose_fusion(self, split: FoldSplit) -> float:
+        """The weight of :data:`~dme.evaluation.fusion.AUTO_WEIGHTS` with the best accuracy (DTW-MT < 10, then
+        the lower mean DTW-MT, then the smaller weight) on the split's validation pairs; 0 without any."""
+        if not split.val_pairs:
+            return 0.0
+        s = self.scores(split, split.val_pairs)
+        lang = self.language_similarities(split, split.val_pairs)
+        best: tuple[float, float, float] | None = None
+        for w in AUTO_WEIGHTS:
+            d = split.dtw[split.val_targets, self._decode(split, fuse(s, lang, w))]
+            key = (-float(np.mean(d < ACCURACY_THRESHOLD)), float(d.mean()), w)
+            best = key if best is None or key < best else best
+        assert best is not None
+        return best[2]
+
+    def _decode(self, split: FoldSplit, s: np.ndarray) -> np.ndarray:
+        """Pool demo rows of the decoding of scores ``s`` (Q, len(pool))."""
+        pool = np.asarray(split.pool, np.int64)
+        cfg = self.config.train
+        if cfg.decode == "argmax":
+            return pool[np.argmax(s, axis=1)]
+        return pool[decode(s, split.dtw[np.ix_(pool, pool)], cfg.decode, cfg.mbr_temperature)]
 
     def scores(self, split: FoldSplit, pair_ids: Sequence[int]) -> np.ndarray:
         """(len(pair_ids), len(split.pool)) similarities (DME) or scores (sung2015)."""
@@ -76,11 +131,9 @@ class DMEMethod:
         if len(pair_ids) == 0:
             return np.zeros(0, np.int64)
         s = self.scores(split, pair_ids)
-        pool = np.asarray(split.pool, np.int64)
-        cfg = self.config.train
-        if cfg.decode == "argmax":
-            return pool[np.argmax(s, axis=1)]
-        return pool[decode(s, split.dtw[np.ix_(pool, pool)], cfg.decode, cfg.mbr_temperature)]
+        if self.fusion_weight > 0:
+            s = fuse(s, self.language_similarities(split, pair_ids), self.fusion_weight)
+        return self._decode(split, s)
 
 
 def make_method(name: str, **overrides: Any) -> DMEMethod:
