@@ -35,6 +35,7 @@ from scipy.spatial import cKDTree
 
 from dme.data.scene_set import LabelledScene
 from dme.data.types import Trajectory
+from dme.evaluation.fusion import FUSION_LANGUAGES
 from dme.motion import motion_kind
 from dme.trajectory import transform
 from index_builder import scene_path
@@ -47,6 +48,7 @@ UP = (0.0, 0.0, 1.0)  # scene sets are in a z-up world frame
 METRICS = ("candidate_recall", "ranking_accuracy", "reach", "motion_fit")
 SHORT = ("cand", "rank", "reach", "motion")  # PNG panel titles
 TIMINGS = ("segmentation_ms", "ranking_ms", "retrieval_ms", "total_ms")
+NO_FUSION = {"lang_fusion": 0.0, "fusion_language": "bow"}  # the retrieval of reports written without the setting
 
 
 def iou(indices: np.ndarray, mask: np.ndarray) -> float:
@@ -83,10 +85,11 @@ def _ms(t0: float) -> float:
 
 
 def evaluate_scene(
-    artifact: Artifact, scene: LabelledScene, threads: int = 1
+    artifact: Artifact, scene: LabelledScene, threads: int = 1, lang_fusion: float = 0.0, fusion_language: str = "bow"
 ) -> tuple[dict[str, Any], dict[int, np.ndarray]]:
     """The scene path on one labelled scene: its record with one entry per instruction (see the module
-    docstring), and the point indices of the chosen candidates (for :func:`scene_png`)."""
+    docstring), and the point indices of the chosen candidates (for :func:`scene_png`); ``lang_fusion``,
+    ``fusion_language``: the retrieval's language fusion (:mod:`index_builder.language_fusion`, 0 = off)."""
     points, origin = scene.points, np.asarray(scene.sensor_origin, np.float64)
     t_all = time.perf_counter()
     t0 = time.perf_counter()
@@ -125,7 +128,9 @@ def evaluate_scene(
         if cand is not None:
             t0 = time.perf_counter()
             part_pts, others, origin_part = scene_path.part_frame_inputs(cand, points, origin)
-            scores, ids = scene_path.retrieve_numpy(artifact, part_pts, ins.text, 1, others, origin_part)
+            scores, ids = scene_path.retrieve_numpy(
+                artifact, part_pts, ins.text, 1, others, origin_part, lang_fusion, fusion_language
+            )
             retrieval_ms += _ms(t0)
             row = lib.row_of[int(ids[0])]
             entry = lib.entries[row]
@@ -220,6 +225,9 @@ def merge_reports(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
     versions = {r["artifact"]["version"] for r in reports}
     if len(versions) != 1:
         raise ValueError(f"merge_reports: reports of different artifacts {sorted(versions)}")
+    retrievals = {json.dumps(r.get("retrieval", NO_FUSION), sort_keys=True) for r in reports}
+    if len(retrievals) != 1:
+        raise ValueError(f"merge_reports: reports of different retrieval settings {sorted(retrievals)}")
     records = [sc for r in reports for sc in r["scenes"]]
     ids = [sc["scene"] for sc in records]
     dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -227,6 +235,7 @@ def merge_reports(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
         raise ValueError(f"merge_reports: scene {dup[0]!r} is in more than one report")
     return {
         "artifact": reports[0]["artifact"],
+        "retrieval": reports[0].get("retrieval", NO_FUSION),
         "thresholds": reports[0]["thresholds"],
         "summary": summarise(records),
         "scenes": records,
@@ -240,11 +249,13 @@ def evaluate_scene_set(
     threads: int = 1,
     on_scene: Callable[[int, int, dict[str, Any]], None] | None = None,
     png_dir: Path | None = None,
+    lang_fusion: float = 0.0,
+    fusion_language: str = "bow",
 ) -> dict[str, Any]:
     """Evaluate every scene (a PNG per scene in ``png_dir`` when given); ``on_scene(i, n, record)`` after each."""
     records = []
     for i, scene in enumerate(scenes):
-        rec, chosen = evaluate_scene(artifact, scene, threads=threads)
+        rec, chosen = evaluate_scene(artifact, scene, threads, lang_fusion, fusion_language)
         if png_dir is not None:
             scene_png(scene, rec, chosen, png_dir / f"{scene.id}.png")
         records.append(rec)
@@ -252,6 +263,7 @@ def evaluate_scene_set(
             on_scene(i, len(scenes), rec)
     return {
         "artifact": {"path": str(artifact.path), "version": artifact.version},
+        "retrieval": {"lang_fusion": float(lang_fusion), "fusion_language": fusion_language},
         "thresholds": {"iou": IOU_OK, "reach_m": REACH_M},
         "summary": summarise(records),
         "scenes": records,
@@ -395,6 +407,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads", type=int, default=1,
         help="segmentation threads (default 1; the service uses every usable CPU, DME_SEGMENTATION_THREADS)",
     )  # fmt: skip
+    p.add_argument(
+        "--lang-fusion", type=float, default=0.0,
+        help="retrieval: fuse the similarities with the language similarity to each library instruction, this "
+        "weight (index_builder.language_fusion; default 0 = off, the paper's retrieval)",
+    )  # fmt: skip
+    p.add_argument(
+        "--fusion-language", choices=FUSION_LANGUAGES, default="bow", help="--lang-fusion's similarity (default bow)"
+    )
     p.add_argument("--model-loader", default=None, help="module:function loading the checkpoint (tests)")
     p.add_argument(
         "--merge",
@@ -438,6 +458,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.limit is not None and args.limit < 1:
         raise SystemExit(f"--limit must be at least 1, got {args.limit}")
+    if not args.lang_fusion >= 0:
+        raise SystemExit(f"--lang-fusion must be a weight >= 0, got {args.lang_fusion}")
     scenes = load_scene_set(args.scenes, None if args.split == "all" else args.split)
     if args.objects:
         wanted = {o.strip() for o in args.objects.split(",") if o.strip()}
@@ -458,6 +480,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         threads=args.threads,
         on_scene=lambda i, n, rec: print(progress_line(i, n, rec), flush=True),
         png_dir=None if args.no_png else out,
+        lang_fusion=args.lang_fusion,
+        fusion_language=args.fusion_language,
     )
     report["scene_set"] = {"path": str(args.scenes), "split": args.split, "objects": args.objects, "limit": args.limit}
     paths = write_outputs(report, out)

@@ -14,8 +14,9 @@ side with open fingers, close, pull 10 cm back towards the sensor, let go); ``la
 library pair most similar by bag-of-words cosine of the instruction plus 10³-grid cosine of the segment against the
 pair's stored library part, :mod:`dme.evaluation.baselines`' ``lang-grid-nn`` on the artifact's library; the
 medoid by DTW-MT of that pair's demos) and ``lang-grid-nn+icp`` (its frame refined like dme+icp). ``--icp-*``
-set the ICP (:class:`dme.geometry.registration.RegistrationConfig`). Writes ``report.json``, ``table.md`` and
-roll-out PNGs (:func:`dme.sim.evaluate.write_outputs`).
+set the ICP (:class:`dme.geometry.registration.RegistrationConfig`); ``--lang-fusion``/``--fusion-language`` the
+dme rows' retrieval (:mod:`index_builder.language_fusion`, as the service's ``DME_LANG_FUSION``). Writes
+``report.json``, ``table.md`` and roll-out PNGs (:func:`dme.sim.evaluate.write_outputs`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from dme.data.types import Gripper, Trajectory
+from dme.evaluation.fusion import FUSION_LANGUAGES
 from dme.geometry.registration import Registration, RegistrationConfig
 from dme.sim.episode import Plan, SimScene, default_builder, expert_plan, tool_frame
 from dme.sim.evaluate import add_run_arguments, resolve_run, run_and_report
@@ -70,9 +72,16 @@ class ArtifactPlanners:
     """The artifact's choice of segment and retrieval for an episode (computed once, shared by the dme, dme+icp
     and blind rows)."""
 
-    def __init__(self, artifact: Artifact, icp: RegistrationConfig | None = None) -> None:
+    def __init__(
+        self,
+        artifact: Artifact,
+        icp: RegistrationConfig | None = None,
+        lang_fusion: float = 0.0,
+        fusion_language: str = "bow",
+    ) -> None:
         self.artifact = artifact
         self.icp = icp or RegistrationConfig()
+        self.lang_fusion, self.fusion_language = lang_fusion, fusion_language
         self._choice: dict[str, tuple[Any, float, float]] = {}
         self._retrieval: dict[str, tuple[int, float]] = {}
 
@@ -94,7 +103,9 @@ class ArtifactPlanners:
             view = sim.observe()
             origin = np.asarray(view.sensor_origin, np.float64)
             part_pts, others, origin_part = scene_path.part_frame_inputs(cand, view.points, origin)
-            scores, ids = scene_path.retrieve_numpy(self.artifact, part_pts, ep.text, 1, others, origin_part)
+            scores, ids = scene_path.retrieve_numpy(
+                self.artifact, part_pts, ep.text, 1, others, origin_part, self.lang_fusion, self.fusion_language
+            )
             self._retrieval = {ep.id: (self.artifact.library.row_of[int(ids[0])], float(scores[0]))}
         return self._retrieval[ep.id]
 
@@ -200,6 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--icp-estimation", choices=("point_to_plane", "point_to_point", "translation"), default=d.estimation
     )
+    p.add_argument("--lang-fusion", type=float, default=0.0, help="dme rows: language-fusion weight (0 = off)")
+    p.add_argument("--fusion-language", choices=FUSION_LANGUAGES, default="bow", help="dme rows: its similarity")
     add_run_arguments(p, ROWS)
     return p
 
@@ -217,10 +230,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         estimation=args.icp_estimation,
     )
     if uses_artifact:
-        ap = ArtifactPlanners(scene_path.load_scene_artifact(args.artifact, args.model_loader), icp)
+        if not args.lang_fusion >= 0:
+            raise SystemExit(f"--lang-fusion must be a weight >= 0, got {args.lang_fusion}")
+        artifact = scene_path.load_scene_artifact(args.artifact, args.model_loader)
+        ap = ArtifactPlanners(artifact, icp, args.lang_fusion, args.fusion_language)
         planners.update({"dme": ap.dme, "dme+icp": ap.dme_icp, "blind": ap.blind})
         planners.update({"lang-grid-nn": ap.lang_grid_nn, "lang-grid-nn+icp": ap.lang_grid_nn_icp})
     meta: dict[str, Any] = {"artifact": args.artifact if uses_artifact else None}
+    if uses_artifact:
+        meta["retrieval"] = {"lang_fusion": args.lang_fusion, "fusion_language": args.fusion_language}
     if {"dme+icp", "lang-grid-nn+icp"} & set(names):
         meta["icp"] = asdict(icp)
     return run_and_report(args, default_builder(), objects, planners, names, meta)
