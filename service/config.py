@@ -30,6 +30,8 @@
 | ``DME_MBR_TEMPERATURE`` | 0.25 | ``decode=mbr``: temperature of the consensus weights (service.decoding) |
 | ``DME_DECODE`` | ``argmax`` | decoding of a request that does not ask (``argmax``; ``mbr`` needs the DTW matrix) |
 | ``DME_REFINE`` | ``none`` | scene route: pose refinement a request gets unless it asks (``none`` or ``icp``) |
+| ``DME_LANG_FUSION`` | 0 | language-fusion weight of a request that does not ask (index_builder.language_fusion) |
+| ``DME_FUSION_LANGUAGE`` | ``bow`` | its instruction similarity: ``bow``, ``minilm`` (the encoder) or ``both`` |
 | ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
@@ -54,6 +56,7 @@ from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE
+from dme.evaluation.fusion import MAX_LANG_FUSION
 
 
 class Settings(BaseSettings):
@@ -90,6 +93,8 @@ class Settings(BaseSettings):
     mbr_temperature: float = Field(DEFAULT_MBR_TEMPERATURE, gt=0.0)  # decode=mbr (service.decoding)
     decode: Literal["argmax", "mbr"] = "argmax"  # the default of a request that does not ask (service.decoding)
     refine: Literal["none", "icp"] = "none"  # scene route default (service.execution, index_builder.scene_path)
+    lang_fusion: float = Field(0.0, ge=0.0, le=MAX_LANG_FUSION)  # default weight (index_builder.language_fusion)
+    fusion_language: Literal["bow", "minilm", "both"] = "bow"
     api_key: SecretStr | None = None
     admin_api_key: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)

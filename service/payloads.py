@@ -36,6 +36,8 @@ from typing import Any
 import numpy as np
 from starlette.requests import ClientDisconnect, Request
 
+from dme.evaluation.fusion import MAX_LANG_FUSION
+
 CONTENT_TYPES: dict[str, str] = {
     "application/octet-stream": "raw",
     "application/x-float32": "raw",
@@ -118,6 +120,7 @@ class CloudRequest:
     up: np.ndarray | None = None  # scene route: (3,)
     decode: str | None = None  # argmax | mbr (service.decoding); None: not asked, the server's DME_DECODE applies
     refine: str | None = None  # scene route: none | icp (service.execution); None: the server's DME_REFINE
+    lang_fusion: float | None = None  # language-fusion weight (index_builder.language_fusion); None: DME_LANG_FUSION
 
 
 def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
@@ -202,6 +205,8 @@ def check_ignored_query(q: Any, cap: int, scene: bool) -> None:
         parse_k(q.get("k"), cap)
     if q.get("decode") is not None:
         parse_decode(q.get("decode"))
+    if q.get("lang_fusion") is not None:
+        parse_lang_fusion(q.get("lang_fusion"))
     if scene and q.get("refine") is not None:
         parse_refine(q.get("refine"))
     if scene and q.get("frame_convention") not in (None, "z_up", "optical"):
@@ -215,6 +220,27 @@ def parse_refine(value: Any) -> str | None:
     if value not in ("none", "icp"):
         raise RequestError(422, f"refine: {value!r} is unknown; use none or icp (ICP of the library part)")
     return str(value)
+
+
+def parse_lang_fusion(value: Any) -> float | None:
+    """``lang_fusion``: a weight in 0..MAX_LANG_FUSION (a number, or its text in a query string); None: not asked."""
+    if value is None:
+        return None
+    try:
+        w = (
+            float(value)
+            if isinstance(value, str) or (isinstance(value, int | float) and not isinstance(value, bool))
+            else None
+        )
+    except ValueError:
+        w = None
+    if w is None or not 0.0 <= w <= MAX_LANG_FUSION:
+        raise RequestError(
+            422,
+            f"lang_fusion: {value!r} is not a number in 0..{MAX_LANG_FUSION:g} (0: the embedding's similarity "
+            "alone; 1: it and the language similarity weighed alike, each standardised)",
+        )
+    return w
 
 
 def parse_decode(value: Any) -> str | None:
@@ -344,6 +370,7 @@ async def parse_cloud_request(
         rows=rows,
         frame_id=parse_frame_id(get("frame_id")),
         decode=parse_decode(get("decode")),
+        lang_fusion=parse_lang_fusion(get("lang_fusion")),
         refine=parse_refine(get("refine")) if scene else None,
         frame_convention=convention,
         T_world_sensor=None if T_ws is None else parse_frame(T_ws, "T_world_sensor"),

@@ -149,9 +149,34 @@ def trajectory_hits(
     return out
 
 
-def search_k(artifact: Artifact, k: int, decode: str) -> int:
-    """How many to retrieve: ``k`` (argmax), the whole library (mbr weighs every trajectory)."""
-    return len(artifact.library) if decode == "mbr" else k
+def search_k(artifact: Artifact, k: int, decode: str, lang_fusion: float = 0.0) -> int:
+    """How many to retrieve: ``k`` (argmax), the whole library (mbr weighs every trajectory; language fusion
+    standardises over it)."""
+    return len(artifact.library) if decode == "mbr" or lang_fusion > 0 else k
+
+
+async def fused(
+    artifact: Artifact,
+    scores: np.ndarray,
+    ids: np.ndarray,
+    instruction: str,
+    lang_fusion: float,
+    fusion_language: str,
+    executor: Executor,
+    timer: Timer,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The retrieval re-scored by language fusion (:mod:`index_builder.language_fusion`; on ``executor``: the
+    sentence encoder may run), or as it is with weight 0."""
+    if lang_fusion <= 0:
+        return scores, ids
+    from index_builder.language_fusion import fuse_retrieved
+
+    loop = asyncio.get_running_loop()
+    out = await loop.run_in_executor(
+        executor, fuse_retrieved, artifact, scores, ids, instruction, lang_fusion, fusion_language
+    )
+    timer.lap("fusion")
+    return out
 
 
 async def decoded_hits(
@@ -234,13 +259,16 @@ async def infer_part(
     frame_id: str | None = None,
     decode: str = "argmax",
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
+    lang_fusion: float = 0.0,
+    fusion_language: str = "bow",
 ) -> dict[str, Any]:
     T = np.eye(4) if frame is None else frame
     check_decode(artifact, decode)
     scores, ids = await retrieve(
-        artifact, batcher, executor, points, instruction, search_k(artifact, k, decode), timer,
+        artifact, batcher, executor, points, instruction, search_k(artifact, k, decode, lang_fusion), timer,
         inline_max_points=inline_max_points,
     )  # fmt: skip
+    scores, ids = await fused(artifact, scores, ids, instruction, lang_fusion, fusion_language, executor, timer)
     doc = {
         "instruction": instruction,
         "trajectories": await decoded_hits(artifact, scores, ids, k, T, speed, decode, mbr_temperature, executor),
@@ -248,6 +276,8 @@ async def infer_part(
         "transform": T.tolist(),
         "frame_id": frame_id,
         "decode": decode,
+        "lang_fusion": lang_fusion,
+        "fusion_language": fusion_language,
         "artifact_version": artifact.version,
     }
     timer.lap("respond")
@@ -307,12 +337,15 @@ async def infer_scene(
     alternatives: int = 0,
     refine: str = "none",
     segmentation_threads: int = 1,
+    lang_fusion: float = 0.0,
+    fusion_language: str = "bow",
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
     ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores);
     ``segmentation_threads``: the threads of one request's segmentation and ranking (``DME_SEGMENTATION_THREADS``).
-    ``refine``: pose refinement of each hit's frame, and its executor fields (:mod:`service.execution`)."""
+    ``refine``: pose refinement of each hit's frame, and its executor fields (:mod:`service.execution`);
+    ``lang_fusion``, ``fusion_language``: the retrieval's language fusion (:func:`fused`)."""
     from service import execution, segmenter
 
     loop = asyncio.get_running_loop()
@@ -347,8 +380,11 @@ async def infer_scene(
         step_timer = Timer()
         part_pts, scene_pts_part, origin_part = segmenter.part_frame_inputs(cand, points, origin)
         scores, ids = await retrieve(
-            artifact, batcher, executor, part_pts, instruction, search_k(artifact, k, decode), step_timer,
-            scene_pts_part, origin_part,
+            artifact, batcher, executor, part_pts, instruction, search_k(artifact, k, decode, lang_fusion),
+            step_timer, scene_pts_part, origin_part,
+        )  # fmt: skip
+        scores, ids = await fused(
+            artifact, scores, ids, instruction, lang_fusion, fusion_language, executor, step_timer
         )  # fmt: skip
         timer.add(step_timer)
         frame_out = sensor.frame_out(cand.frame)
@@ -374,6 +410,8 @@ async def infer_scene(
         "frame_id": sensor.frame_id,
         "decode": decode,
         "refine": refine,
+        "lang_fusion": lang_fusion,
+        "fusion_language": fusion_language,
         "artifact_version": artifact.version,
         "timings_ms": timer.total(),
     }
@@ -397,6 +435,12 @@ class Pipeline:
     segmentation_threads: int
     default_refine: str
     default_decode: str = "argmax"
+    default_lang_fusion: float = 0.0
+    fusion_language: str = "bow"
+
+    def lang_fusion(self, req: CloudRequest) -> float:
+        """The request's language-fusion weight, or the server's default."""
+        return self.default_lang_fusion if req.lang_fusion is None else req.lang_fusion
 
     async def part(self, req: CloudRequest, timer: Timer) -> dict[str, Any]:
         """The part route's answer to ``req`` (its points in the part frame)."""
@@ -405,6 +449,7 @@ class Pipeline:
             inline_max_points=self.inline_max_points, speed=self.speed, frame_id=req.frame_id,
             decode=req.decode or self.default_decode,
             mbr_temperature=self.mbr_temperature,
+            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
         )  # fmt: skip
 
     async def scene(self, req: CloudRequest, timer: Timer, alternatives: int = 0) -> dict[str, Any]:
@@ -414,4 +459,5 @@ class Pipeline:
             req.sensor_origin, timer, sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
             req.rows, self.speed, req.decode or self.default_decode, self.mbr_temperature, alternatives,
             refine=req.refine or self.default_refine, segmentation_threads=self.segmentation_threads,
+            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
         )  # fmt: skip

@@ -35,7 +35,7 @@ class FitOut(BaseModel):
 
 class TrajectoryHit(BaseModel):
     id: int
-    score: float
+    score: float  # the embedding's similarity; with lang_fusion > 0 the fused score (index_builder.language_fusion)
     demo_id: str
     source: SourceOut
     waypoints_part: list[WaypointOut]
@@ -60,6 +60,8 @@ class PartInferenceOut(BaseModel):
     transform: list[list[float]]
     frame_id: str | None = None  # the request's, echoed
     decode: str = "argmax"
+    lang_fusion: float = 0.0  # the language-fusion weight used (0: the embedding's similarity alone)
+    fusion_language: str = "bow"
     artifact_version: str
     timings_ms: dict[str, float]
 
@@ -106,6 +108,8 @@ class SceneInferenceOut(BaseModel):
     frame_id: str | None = None
     decode: str = "argmax"
     refine: str = "none"
+    lang_fusion: float = 0.0
+    fusion_language: str = "bow"
     artifact_version: str
     timings_ms: dict[str, float]
 

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -50,11 +51,17 @@ def warm_up(artifact: Artifact) -> None:
 
 class ArtifactHolder:
     def __init__(
-        self, model_loader: ModelLoader | None = None, precision: str = "fp32", decode: str = "argmax"
+        self,
+        model_loader: ModelLoader | None = None,
+        precision: str = "fp32",
+        decode: str = "argmax",
+        fusion_language: str | None = None,
     ) -> None:
         self.model_loader = model_loader
         self.precision = precision
         self.decode = decode  # the server's default decoding: an artifact that cannot run it is refused
+        # the server's default language fusion is on: the library's instruction vectors are made before serving
+        self.fusion_language = fusion_language
         self._current: Artifact | None = None
         self._lock = asyncio.Lock()
         self.last_error: str | None = None
@@ -69,6 +76,30 @@ class ArtifactHolder:
         return self._current is not None
 
     def load_sync(self, path: Path | str) -> Artifact:
+        loaded: Future[Any] | None = None
+        if self.fusion_language in ("minilm", "both"):  # the sentence encoder loads (~5 s) beside the artifact
+            from dme.language_encoder import embed_texts
+
+            with ThreadPoolExecutor(1, thread_name_prefix="dme-encoder") as encoder:
+                loaded = encoder.submit(embed_texts, ["warm up"])
+                art = self._load(path)
+        else:
+            art = self._load(path)
+        if loaded is not None:
+            try:
+                loaded.result()
+            except Exception as exc:  # an encoder that cannot load refuses the artifact, with the reason
+                raise ArtifactError(
+                    f"DME_LANG_FUSION with DME_FUSION_LANGUAGE={self.fusion_language}: the sentence encoder did not "
+                    f"load ({type(exc).__name__}: {exc}); install the project's encoder or use DME_FUSION_LANGUAGE=bow"
+                ) from exc
+        if self.fusion_language is not None:
+            from index_builder.language_fusion import library_language
+
+            library_language(art, self.fusion_language)
+        return art
+
+    def _load(self, path: Path | str) -> Artifact:
         art = load_artifact(path, self.model_loader)
         if self.decode == "mbr" and art.dtw is None:
             raise ArtifactError(

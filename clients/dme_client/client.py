@@ -221,9 +221,19 @@ class _Base:
 
     # request builders and response parsers shared by both clients
     @staticmethod
-    def _infer_part(cloud: Cloud, instruction: str, k: int, frame: np.ndarray | None, format: str | None) -> _Req:
+    def _infer_part(
+        cloud: Cloud,
+        instruction: str,
+        k: int,
+        frame: np.ndarray | None,
+        format: str | None,
+        lang_fusion: float | None = None,
+    ) -> _Req:
         body, ctype = encode_cloud(cloud, format)
-        return _Req("POST", "/v1/infer/part", _params(instruction, None, k, frame), body, None, {"Content-Type": ctype})
+        params = _params(instruction, None, k, frame)
+        if lang_fusion is not None:
+            params.append(("lang_fusion", repr(float(lang_fusion))))
+        return _Req("POST", "/v1/infer/part", params, body, None, {"Content-Type": ctype})
 
     @staticmethod
     def _infer(
@@ -234,6 +244,7 @@ class _Base:
         format: str | None,
         sensor: SensorOptions | None = None,
         refine: str | None = None,
+        lang_fusion: float | None = None,
     ) -> _Req:
         body, ctype = encode_cloud(cloud, format)
         steps = None if isinstance(instruction, str) else list(instruction)
@@ -241,6 +252,8 @@ class _Base:
         params = _params(single, steps, k, None, sensor_origin) + (sensor.params() if sensor else [])
         if refine is not None:
             params.append(("refine", refine))
+        if lang_fusion is not None:
+            params.append(("lang_fusion", repr(float(lang_fusion))))
         return _Req("POST", "/v1/infer", params, body, None, {"Content-Type": ctype})
 
     @staticmethod
@@ -310,10 +323,17 @@ class DMEClient(_Base):
             time.sleep(delay)
 
     def infer_part(
-        self, points: Cloud, instruction: str, k: int = 1, frame: np.ndarray | None = None, format: str | None = None
+        self,
+        points: Cloud,
+        instruction: str,
+        k: int = 1,
+        frame: np.ndarray | None = None,
+        format: str | None = None,
+        lang_fusion: float | None = None,
     ) -> PartResult:
-        """Trajectories for a pre-segmented part (points in its part frame); ``frame`` = T_scene_part."""
-        return PartResult.from_json(self._send(self._infer_part(points, instruction, k, frame, format)))
+        """Trajectories for a pre-segmented part (points in its part frame); ``frame`` = T_scene_part;
+        ``lang_fusion``: the weight of the language similarity to the library instructions (default: the server's)."""
+        return PartResult.from_json(self._send(self._infer_part(points, instruction, k, frame, format, lang_fusion)))
 
     def infer(
         self,
@@ -325,11 +345,13 @@ class DMEClient(_Base):
         sensor: SensorOptions | None = None,
         refine: str | None = None,
         min_fitness: float | None = None,
+        lang_fusion: float | None = None,
     ) -> SceneResult:
         """Segment the scene and retrieve trajectories; a list of instructions is a manual (one step each).
         ``refine``: "icp" or "none" (default: the server's); ``min_fitness``: raise :class:`PoorFitError` when a
-        step's best trajectory fits the observed part worse (its ``fit.fitness``, 0..1) instead of returning it."""
-        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine)
+        step's best trajectory fits the observed part worse (its ``fit.fitness``, 0..1) instead of returning it;
+        ``lang_fusion``: the weight of the language similarity to the library instructions (default: the server's)."""
+        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine, lang_fusion)
         return self._check_fit(SceneResult.from_json(self._send(req)), min_fitness)
 
     def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
@@ -400,9 +422,16 @@ class AsyncDMEClient(_Base):
             await asyncio.sleep(delay)
 
     async def infer_part(
-        self, points: Cloud, instruction: str, k: int = 1, frame: np.ndarray | None = None, format: str | None = None
+        self,
+        points: Cloud,
+        instruction: str,
+        k: int = 1,
+        frame: np.ndarray | None = None,
+        format: str | None = None,
+        lang_fusion: float | None = None,
     ) -> PartResult:
-        return PartResult.from_json(await self._send(self._infer_part(points, instruction, k, frame, format)))
+        req = self._infer_part(points, instruction, k, frame, format, lang_fusion)
+        return PartResult.from_json(await self._send(req))
 
     async def infer(
         self,
@@ -414,8 +443,9 @@ class AsyncDMEClient(_Base):
         sensor: SensorOptions | None = None,
         refine: str | None = None,
         min_fitness: float | None = None,
+        lang_fusion: float | None = None,
     ) -> SceneResult:
-        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine)
+        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine, lang_fusion)
         return self._check_fit(SceneResult.from_json(await self._send(req)), min_fitness)
 
     async def trajectory(self, trajectory_id: int) -> LibraryTrajectory:

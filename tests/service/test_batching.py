@@ -66,7 +66,9 @@ def test_concurrent_requests_through_the_server_match_sequential_ones(server: st
     clouds = [rng.normal(scale=0.03, size=(150, 3)).astype(np.float32) for _ in range(40)]
 
     async def run() -> tuple[list, list]:
-        async with AsyncDMEClient(server, retries=0) as c:
+        # retries: on a loaded box the shared server's shedding (DME_MAX_WAIT_MS) may refuse some of the 40 at once
+        # with 429 + Retry-After; admission has its own tests, this one checks that batching changes no answer
+        async with AsyncDMEClient(server, retries=5) as c:
             seq = [await c.infer_part(p, INSTRUCTIONS[i % 4], k=3) for i, p in enumerate(clouds)]
             conc = await asyncio.gather(*(c.infer_part(p, INSTRUCTIONS[i % 4], k=3) for i, p in enumerate(clouds)))
             return seq, list(conc)

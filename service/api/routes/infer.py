@@ -14,6 +14,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
+from dme.evaluation.fusion import MAX_LANG_FUSION
 from index_builder.artifact import Artifact
 from service.api.deps import check_inference_key, current_artifact
 from service.errors import OverloadedError
@@ -42,6 +43,13 @@ _REFINE = {
     "server's DME_REFINE); each trajectory reports transform, fit and approach either way",
 }  # fmt: skip
 
+_LANG_FUSION = {
+    "type": "number", "minimum": 0, "maximum": MAX_LANG_FUSION,
+    "description": "language fusion: each trajectory's score becomes z(similarity) + w · z(language similarity of "
+    "the instruction to the trajectory's library instruction); 0 = the embedding alone (default: the server's "
+    "DME_LANG_FUSION)",
+}  # fmt: skip
+
 _BINARY_INSTRUCTION = (
     "with a binary body: required (on the scene route, or repeated `step`); ignored with a JSON body, "
     "which carries its own"
@@ -59,6 +67,7 @@ def _body(scene: bool) -> dict[str, Any]:
         "description": "argmax: highest similarity first; mbr: least expected DTW-MT first (consensus); "
         "when absent, the server's DME_DECODE (argmax unless set)",
     }  # fmt: skip
+    props["lang_fusion"] = _LANG_FUSION
     props["frame_id"] = {"type": "string", "maxLength": 256, "description": "echoed in the answer (e.g. a tf frame)"}
     if scene:
         props["points"]["description"] = "N×3 points in metres, in the sensor frame; NaN/inf rows (holes) are dropped"
@@ -94,6 +103,7 @@ def _body(scene: bool) -> dict[str, Any]:
     ]
     q.append(("frame_id", {"type": "string"}))
     q.append(("decode", {"type": "string", "enum": ["argmax", "mbr"]}))
+    q.append(("lang_fusion", _LANG_FUSION))
     if scene:
         q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
         q.append(("alternatives", _ALTERNATIVES))
