@@ -4,7 +4,8 @@
 #   bash scripts/serve_default.sh --build-only  # only make sure artifacts/default exists (used by the Dockerfile)
 # Steps (each skipped when its output exists): the shipped checkpoint dme/weights/default (DME_DEFAULT_CHECKPOINT
 # overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
-# → `dme build-index` on the synthetic dataset → artifacts/default (published atomically) → uvicorn (python -m service).
+# → `dme build-index` on the synthetic dataset → artifacts/default (published atomically) → uvicorn (python -m service)
+# with language fusion on (DME_LANG_FUSION=2, DME_FUSION_LANGUAGE=bow unless set).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,5 +34,8 @@ else
 fi
 
 if [ "${1:-}" = "--build-only" ]; then exit 0; fi
+# the product's retrieval: language fusion (bag of words), weight and language chosen on the scene benchmark's val
+# split and its rewordings (docs/results.md, "Language fusion"); DME_LANG_FUSION=0 serves the paper's retrieval
+export DME_LANG_FUSION=${DME_LANG_FUSION:-2} DME_FUSION_LANGUAGE=${DME_FUSION_LANGUAGE:-bow}
 log "starting the service on ${DME_HOST:-0.0.0.0}:${DME_PORT:-8000} (artifact $ART)"
 exec "$PY" -m service --artifact "$ART" --host "${DME_HOST:-0.0.0.0}" --port "${DME_PORT:-8000}"
