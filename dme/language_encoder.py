@@ -13,10 +13,10 @@ version and the SHA-256 of its weights are checked before loading.
 The text given to the encoder is ``" ".join(tokenize(text))`` (:func:`dme.language.tokenize`: lower case, no
 punctuation, word order kept) — :func:`instruction_text` of a dataset instruction, :func:`encoder_text` of the tokens
 the service makes from a request's text — so training, the index builder and the service see exactly the same
-string. An instruction without text (a bag of words only) is encoded as its tokens joined. The model is loaded
-once per process (lazily, under a lock) and encodes one batch at a time (thread-safe); embeddings are memoised per
-text. Torch threads are whatever the caller
-set (``torch.set_num_threads``). Cost per instruction: ``python benchmarks/bench_language_encoder.py``
+string; its callers correct typos against their vocabulary first (:mod:`dme.spelling`). An instruction without text
+(a bag of words only) is encoded as its tokens joined. The model is loaded once per process (lazily, under a lock)
+and encodes one batch at a time (thread-safe); embeddings are memoised per text. Torch threads are whatever the
+caller set (``torch.set_num_threads``). Cost per instruction: ``python benchmarks/bench_language_encoder.py``
 (docs/benchmarks.md, "Language encoder"). Tests: ``pytest tests/test_language_encoder.py``.
 """
 

@@ -101,8 +101,9 @@ class NearestNeighbourMethod:
             parts.append(_cosine_rows(bag_of_words(ds, self._vocab, pair_ids)))  # type: ignore[arg-type]
         if self.language in ("minilm", "both"):
             from dme.language_encoder import embed_texts, instruction_text
+            from dme.spelling import correct_text
 
-            texts = [instruction_text(ds.pair_by_id[p].instruction) for p in pair_ids]
+            texts = [correct_text(instruction_text(ds.pair_by_id[p].instruction), self._vocab) for p in pair_ids]
             parts.append(_cosine_rows(embed_texts(texts)))
         # both: [a, b] / √2 · [a', b'] / √2 = (a·a' + b·b') / 2, the mean of the two cosines
         return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1) / np.sqrt(2.0)

@@ -79,11 +79,13 @@ def language_vectors(
         parts.append(_unit_rows(bow))
     if language in ("minilm", "both"):
         from dme.language_encoder import DIM, embed_texts, encoder_text
+        from dme.spelling import correct_text
 
         if texts is None:
             texts = [encoder_text(t) for t in token_lists]
         if len(texts) != len(token_lists):
             raise ValueError(f"language_vectors: {len(texts)} texts for {len(token_lists)} token lists")
-        emb = embed_texts(list(texts)) if len(texts) else np.zeros((0, DIM), np.float32)
+        texts = [correct_text(t, vocab) for t in texts]  # typos corrected against vocab (dme.spelling)
+        emb = embed_texts(texts) if len(texts) else np.zeros((0, DIM), np.float32)
         parts.append(_unit_rows(emb))
     return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1) / np.sqrt(2.0)

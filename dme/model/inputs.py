@@ -188,12 +188,13 @@ def language_inputs(
         parts.append(bag_of_words(vocab, token_lists))
     if language in ("minilm", "both"):
         from dme.language_encoder import embed_texts, encoder_text
+        from dme.spelling import correct_text
 
         if texts is None:
             texts = [encoder_text(t) for t in token_lists]
         if len(texts) != len(token_lists):
             raise ValueError(f"language_inputs: {len(texts)} texts for {len(token_lists)} token lists")
-        parts.append(embed_texts(list(texts)))
+        parts.append(embed_texts([correct_text(t, vocab) for t in texts]))  # typos corrected (dme.spelling)
     return np.concatenate(parts, axis=1).astype(np.float32) if len(parts) > 1 else parts[0]
 
 

@@ -144,7 +144,9 @@ class SegmentDatabase:
             from dme.language_encoder import embed_tokens
 
             assert self.instruction_embeddings is not None  # __post_init__ checked it
-            z = embed_tokens([list(tokens)])[0]
+            from dme.spelling import correct_tokens
+
+            z = embed_tokens([correct_tokens(tokens, self.vocab)])[0]  # typos corrected (dme.spelling)
             sims.append(self.instruction_embeddings.astype(np.float64) @ z.astype(np.float64))
         return sims[0] if len(sims) == 1 else 0.5 * (sims[0] + sims[1])
 
