@@ -30,7 +30,7 @@ from dme.motion import motion_kind
 from dme.trajectory import transform
 from index_builder import scene_path
 from index_builder.evaluate_scenes import REACH_M, UP, iou, reach_distance
-from index_builder.language_fusion import fuse_retrieved
+from index_builder.language_fusion import fuse_retrieved, fusion_k
 
 WEIGHTS = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 
@@ -65,7 +65,7 @@ def main() -> None:
         choices = scene_path.choose(art, cands, pts, origin, texts, args.threads) if cands else []
         for ins, text, (cand, _) in zip(s.instructions, texts, choices, strict=False):
             part_pts, others, origin_part = scene_path.part_frame_inputs(cand, pts, origin)
-            scores, ids = scene_path.retrieve_numpy(art, part_pts, text, len(lib), others, origin_part)
+            scores, ids = scene_path.retrieve_numpy(art, part_pts, text, fusion_k(art), others, origin_part)
             mask = s.mask(ins.part_label)
             steps.append((ins, text, scores, ids, np.asarray(cand.frame), pts[mask], iou(cand.indices, mask) >= 0.5))
         print(

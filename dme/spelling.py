@@ -9,7 +9,9 @@ training or library vocabulary), it is not a word of the encoder's own dictionar
 all-MiniLM-L6-v2's WordPiece vocabulary, 22,501 words: an English word the training set never had stays as it is,
 for the encoder knows it), and a vocabulary word is within ``max_edits`` edits (optimal string alignment
 distance: insertions, deletions, substitutions, adjacent swaps; 1 edit for words of up to 6 letters, 2 above) and at
-most one letter longer or shorter (a 3-letter token: one letter shorter than the word, "pll" → "pull"). The
+most one letter longer or shorter (a 3-letter token: one letter shorter than the word, "pll" → "pull") and not the
+word with a letter added at its end other than its last one doubled (an inflection: "unlocks" stays, though
+"unlock" is known; "pulll" is a typo). The
 nearest such word wins, ties going to the more frequent training word (the vocabulary's order); digits and the
 vocabulary's ``<unk>`` are never produced. The edit distances are RapidFuzz's (``rapidfuzz.distance.OSA``).
 
@@ -29,7 +31,7 @@ from pathlib import Path
 
 from rapidfuzz.distance import OSA
 
-from dme.language import UNKNOWN, Vocabulary, tokenize
+from dme.language import UNKNOWN, Vocabulary
 
 MIN_LENGTH = 3
 
@@ -60,8 +62,11 @@ def nearest(token: str, vocab: Vocabulary) -> str | None:
     limit = max_edits(token)
     best: tuple[int, int, str] | None = None
     for word, rank in _candidates(tuple(vocab.words)):
-        # a typo changes the length by one letter at most; a 3-letter token can only have lost one ("pll")
+        # a typo changes the length by one letter at most; a 3-letter token can only have lost one ("pll"); a word
+        # the token extends by a letter other than its last doubled is an inflection, not a typo ("unlocks")
         if abs(len(word) - len(token)) > 1 or (len(token) < 4 and len(word) != len(token) + 1):
+            continue
+        if len(token) > len(word) and token.startswith(word) and token[len(word) :] != word[-1]:
             continue
         d = OSA.distance(token, word, score_cutoff=limit)
         if d <= limit and (best is None or (d, rank) < best[:2]):
@@ -82,5 +87,6 @@ def correct_tokens(tokens: Sequence[str], vocab: Vocabulary) -> list[str]:
 
 
 def correct_text(text: str, vocab: Vocabulary) -> str:
-    """The encoder's string for ``text`` (its tokens joined, :func:`dme.language.tokenize`) with typos corrected."""
-    return " ".join(correct_tokens(tokenize(text), vocab))
+    """An encoder string (tokens joined by spaces: :func:`dme.language_encoder.encoder_text`) with its typos
+    corrected; the words are split on whitespace only, so a string that needs no correction comes back as it is."""
+    return " ".join(correct_tokens(text.split(" "), vocab))

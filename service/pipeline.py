@@ -150,9 +150,15 @@ def trajectory_hits(
 
 
 def search_k(artifact: Artifact, k: int, decode: str, lang_fusion: float = 0.0) -> int:
-    """How many to retrieve: ``k`` (argmax), the whole library (mbr weighs every trajectory; language fusion
-    standardises over it)."""
-    return len(artifact.library) if decode == "mbr" or lang_fusion > 0 else k
+    """How many to retrieve: ``k`` (argmax), the whole library (mbr weighs every trajectory), or what language
+    fusion re-scores (:func:`index_builder.language_fusion.fusion_k`: the library up to 4,096)."""
+    if decode == "mbr":
+        return len(artifact.library)
+    if lang_fusion > 0:
+        from index_builder.language_fusion import fusion_k
+
+        return max(k, fusion_k(artifact))
+    return k
 
 
 async def fused(

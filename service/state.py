@@ -94,9 +94,9 @@ class ArtifactHolder:
                     f"load ({type(exc).__name__}: {exc}); install the project's encoder or use DME_FUSION_LANGUAGE=bow"
                 ) from exc
         if self.fusion_language is not None:
-            from index_builder.language_fusion import library_language
+            from index_builder.language_fusion import prepare
 
-            library_language(art, self.fusion_language)
+            prepare(art, self.fusion_language)
         return art
 
     def _load(self, path: Path | str) -> Artifact:

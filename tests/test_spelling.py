@@ -39,6 +39,7 @@ def reference_nearest(token: str, vocab: Vocabulary) -> str | None:
         and w != "<unk>"
         and abs(len(w) - len(token)) <= 1
         and (len(token) >= 4 or len(w) == len(token) + 1)
+        and not (len(token) > len(w) and token.startswith(w) and token[len(w) :] != w[-1])  # an inflection ("levers")
     ]
     ok = [x for x in ok if x[0] <= max_edits(token)]
     return min(ok)[2] if ok else None
@@ -47,7 +48,7 @@ def reference_nearest(token: str, vocab: Vocabulary) -> str | None:
 @pytest.mark.parametrize(
     ("typo", "word"),
     [("hadnle", "handle"), ("hendle", "handle"), ("handdle", "handle"), ("hndle", "handle"), ("pll", "pull"),
-     ("swithc", "switch"), ("buton", "button"), ("levr", "lever")],
+     ("swithc", "switch"), ("buton", "button"), ("levr", "lever"), ("pulll", "pull")],
 )  # fmt: skip
 def test_typos_come_back_as_their_word(typo: str, word: str) -> None:
     assert correct_tokens(["the", typo], VOCAB) == ["the", word]
@@ -55,7 +56,7 @@ def test_typos_come_back_as_their_word(typo: str, word: str) -> None:
 
 def test_known_and_english_words_and_short_tokens_stay() -> None:
     assert "tray" in encoder_dictionary() and "tray" not in VOCAB.words
-    tokens = ["pull", "the", "tray", "grip", "up", "3", "xyzzyq", "it"]
+    tokens = ["pull", "the", "tray", "grip", "up", "3", "xyzzyq", "it", "levers", "pulled"]  # inflections stay too
     assert correct_tokens(tokens, VOCAB) == tokens
 
 
@@ -88,7 +89,8 @@ def test_ties_go_to_the_more_frequent_word() -> None:
 def test_the_encoder_sees_the_corrected_text() -> None:
     from dme.model.inputs import language_inputs
 
-    assert correct_text("Pull the hadnle!", VOCAB) == "pull the handle"
+    assert correct_text("pull the hadnle", VOCAB) == "pull the handle"
+    assert correct_text("the to cup on pull ?39", VOCAB) == "the to cup on pull ?39"  # the real pack's placeholders
     typo = language_inputs(VOCAB, "minilm", [tokenize("pull the hadnle")])
     clean = language_inputs(VOCAB, "minilm", [tokenize("pull the handle")])
     np.testing.assert_allclose(typo, clean, atol=1e-6)

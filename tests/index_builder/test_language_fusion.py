@@ -84,3 +84,16 @@ def test_unknown_language_is_refused(artifact: Artifact) -> None:
     scores, ids = full_retrieval(artifact)
     with pytest.raises(ValueError, match="fusion language"):
         fuse_retrieved(artifact, scores, ids, "turn the knob", 1.0, "words")
+
+
+def test_a_large_library_is_fused_over_the_indexs_top_pool(artifact: Artifact, monkeypatch: pytest.MonkeyPatch) -> None:
+    import index_builder.language_fusion as lf
+
+    monkeypatch.setattr(lf, "FUSION_POOL", 5)
+    assert lf.fusion_k(artifact) == 5 < len(artifact.library)
+    scores, ids = full_retrieval(artifact)
+    s, i = retrieve_numpy(artifact, PTS, "turn the knob", 3, lang_fusion=16.0, fusion_language="bow")
+    want_s, want_i = fuse_retrieved(artifact, scores[:5], ids[:5], "turn the knob", 16.0, "bow")
+    np.testing.assert_array_equal(i, want_i[:3])  # standardised over the top 5 only
+    np.testing.assert_allclose(s, want_s[:3])
+    assert set(i.tolist()) <= set(ids[:5].tolist())
