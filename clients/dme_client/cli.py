@@ -26,6 +26,10 @@ from dme_client.client import DMEClient
 from dme_client.errors import DMEError
 from dme_client.models import SceneResult
 
+_LANG_FUSION = (
+    "weight of the language similarity to the library instructions (0 = the paper's retrieval; default: the server's)"
+)
+
 
 def _jsonable(obj: Any) -> Any:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
@@ -43,7 +47,9 @@ def _infer_with_html(c: DMEClient, args: argparse.Namespace, instr: str | list[s
     """The scene answer (with runner-up candidates), its view written to ``args.html`` (viewer from the server)."""
     from dme_client.html import infer_json, viewer_assets, write_scene_html
 
-    doc = infer_json(c, args.cloud, instr, args.k, args.sensor_origin, args.format, alternatives=4)
+    doc = infer_json(
+        c, args.cloud, instr, args.k, args.sensor_origin, args.format, alternatives=4, lang_fusion=args.lang_fusion
+    )
     path = write_scene_html(args.html, viewer_assets(c), args.cloud, doc, args.sensor_origin, args.format)
     print(f"dme-client: wrote {path} ({path.stat().st_size / 1e6:.1f} MB)", file=sys.stderr)
     return SceneResult.from_json(doc)
@@ -62,11 +68,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     s.add_argument("--sensor-origin", type=float, nargs=3, default=None)
     s.add_argument("--format", default=None, help="raw, npy, ply, pcd or xyz (default: from the extension)")
     s.add_argument("--html", default=None, metavar="OUT.html", help="also write the answer's 3-D view to one file")
+    s.add_argument("--lang-fusion", type=float, default=None, help=_LANG_FUSION)
     s = sub.add_parser("infer-part", help="pre-segmented part (part frame) + instruction")
     s.add_argument("cloud")
     s.add_argument("instruction")
     s.add_argument("--k", type=int, default=1)
     s.add_argument("--format", default=None)
+    s.add_argument("--lang-fusion", type=float, default=None, help=_LANG_FUSION)
     s = sub.add_parser("trajectory", help="a library trajectory by id")
     s.add_argument("id", type=int)
     sub.add_parser("index", help="the served artifact")
@@ -79,9 +87,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if args.html:
                     out: Any = _infer_with_html(c, args, instr)
                 else:
-                    out = c.infer(args.cloud, instr, k=args.k, sensor_origin=args.sensor_origin, format=args.format)
+                    out = c.infer(
+                        args.cloud, instr, k=args.k, sensor_origin=args.sensor_origin, format=args.format,
+                        lang_fusion=args.lang_fusion,
+                    )  # fmt: skip
             elif args.cmd == "infer-part":
-                out = c.infer_part(args.cloud, args.instruction, k=args.k, format=args.format)
+                out = c.infer_part(
+                    args.cloud, args.instruction, k=args.k, format=args.format, lang_fusion=args.lang_fusion
+                )
             elif args.cmd == "trajectory":
                 out = c.trajectory(args.id)
             elif args.cmd == "index":

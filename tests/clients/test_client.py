@@ -175,6 +175,17 @@ def test_cli_prints_json_and_reports_errors(monkeypatch, tmp_path: Path, capsys)
     out = json.loads(capsys.readouterr().out)
     assert out["trajectories"][0]["id"] == 4
 
+    sent: list[httpx.Request] = []
+
+    def init_seen(self, base_url="http://x", transport=None, **kw):  # type: ignore[no-untyped-def]
+        t = httpx.MockTransport(lambda r: sent.append(r) or httpx.Response(200, json=PART))
+        orig(self, base_url, transport=t, **kw)
+
+    monkeypatch.setattr(DMEClient, "__init__", init_seen)
+    assert cli_main(["infer-part", str(tmp_path / "part.npy"), "pull", "--lang-fusion", "2"]) == 0
+    assert sent[-1].url.params["lang_fusion"] == "2.0"
+    capsys.readouterr()
+
     def init_err(self, base_url="http://x", transport=None, **kw):  # type: ignore[no-untyped-def]
         t = httpx.MockTransport(lambda r: httpx.Response(422, json={"detail": "instruction is empty"}))
         orig(self, base_url, transport=t, **kw)
