@@ -204,8 +204,16 @@ def test_two_workers_serve_with_the_head_deadline(artifacts: dict[str, Path]) ->
         assert len(worker_pids(server)) == 2, Path(log).read_text()[-2000:]
         import httpx
 
-        for _ in range(20):  # both workers ready (a request may land on either)
-            assert httpx.get(u + "/readyz", timeout=10).status_code == 200
+        # both workers ready: 20 answers 200 in a row (each request may land on either; the second worker may still
+        # be loading its artifact when the first answered the launcher's readiness poll)
+        in_a_row, deadline = 0, time.monotonic() + 60
+        while in_a_row < 20 and time.monotonic() < deadline:
+            if httpx.get(u + "/readyz", timeout=10).status_code == 200:
+                in_a_row += 1
+            else:
+                in_a_row = 0
+                time.sleep(0.2)
+        assert in_a_row == 20, Path(log).read_text()[-2000:]
         pts = np.random.default_rng(0).random((200, 3), dtype=np.float32) * 0.1
         body = {"points": pts.tolist(), "instruction": "pull the handle"}
         r = httpx.post(u + "/v1/infer/part", json=body, timeout=30)
