@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from dme.data.types import Gripper, Trajectory
-from dme.evaluation.fusion import FUSION_LANGUAGES
+from dme.evaluation.fusion import FUSION_LANGUAGES, unit_rows
 from dme.geometry.registration import Registration, RegistrationConfig
 from dme.sim.episode import Plan, SimScene, default_builder, expert_plan, tool_frame
 from dme.sim.evaluate import add_run_arguments, resolve_run, run_and_report
@@ -60,12 +60,6 @@ def registration_info(reg: Registration) -> dict[str, Any]:
         "icp_ms": round(reg.elapsed_ms, 2),
         **{k: round(v, 4) for k, v in reg.extras.items()},
     }
-
-
-def _unit(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, np.float64)
-    n = np.linalg.norm(a, axis=1, keepdims=True)
-    return np.divide(a, n, out=np.zeros_like(a), where=n > 0)
 
 
 class ArtifactPlanners:
@@ -145,8 +139,8 @@ class ArtifactPlanners:
             rows = list(pairs.values())
             texts = [tokenize(lib.entries[r[0]].instruction or "") for r in rows]
             vocab = Vocabulary.build(texts)
-            bow = _unit(np.stack([vocab.bag_of_words(t) for t in texts]))
-            grids = _unit(np.stack([coarse_grid(lib.part_cloud(r[0])).reshape(-1) for r in rows]))
+            bow = unit_rows(np.stack([vocab.bag_of_words(t) for t in texts]))
+            grids = unit_rows(np.stack([coarse_grid(lib.part_cloud(r[0])).reshape(-1) for r in rows]))
             self._nn = (vocab, bow, grids, rows)
         return self._nn
 
@@ -159,8 +153,8 @@ class ArtifactPlanners:
         if cand is None:
             return Plan(None, info={"reason": "no candidate"})
         vocab, bow, grids, rows = self._nn_tables()
-        q_bow = _unit(vocab.bag_of_words(tokenize(sim.episode.text))[None])[0]
-        q_grid = _unit(coarse_grid(cand.part_points()).reshape(1, -1))[0]
+        q_bow = unit_rows(vocab.bag_of_words(tokenize(sim.episode.text))[None])[0]
+        q_grid = unit_rows(coarse_grid(cand.part_points()).reshape(1, -1))[0]
         sim_ = bow @ q_bow + grids @ q_grid
         best = np.nonzero(sim_ >= sim_.max() - 1e-9)[0]
         pool = [r for i in best for r in rows[i]]

@@ -26,17 +26,12 @@ from typing import Any
 import numpy as np
 
 from dme.evaluation.decoding import DECODINGS, DEFAULT_MBR_TEMPERATURE, mbr_pick
+from dme.evaluation.fusion import unit_rows
 from dme.evaluation.protocol import FoldSplit
 from dme.features import bag_of_words, coarse_grids, training_vocabulary
 from dme.model.config import LANGUAGES
 
 TIE_TOLERANCE = 1e-9
-
-
-def _cosine_rows(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, np.float64)
-    n = np.linalg.norm(a, axis=1, keepdims=True)
-    return np.divide(a, n, out=np.zeros_like(a), where=n > 0)
 
 
 @dataclass
@@ -98,20 +93,20 @@ class NearestNeighbourMethod:
         ds = split.dataset
         parts = []
         if self.language in ("bow", "both"):
-            parts.append(_cosine_rows(bag_of_words(ds, self._vocab, pair_ids)))  # type: ignore[arg-type]
+            parts.append(unit_rows(bag_of_words(ds, self._vocab, pair_ids)))  # type: ignore[arg-type]
         if self.language in ("minilm", "both"):
             from dme.language_encoder import embed_texts, instruction_text
             from dme.spelling import correct_text
 
             texts = [correct_text(instruction_text(ds.pair_by_id[p].instruction), self._vocab) for p in pair_ids]
-            parts.append(_cosine_rows(embed_texts(texts)))
+            parts.append(unit_rows(embed_texts(texts)))
         # both: [a, b] / √2 · [a', b'] / √2 = (a·a' + b·b') / 2, the mean of the two cosines
         return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1) / np.sqrt(2.0)
 
     def _features(self, split: FoldSplit, pair_ids: Sequence[int]) -> tuple[np.ndarray | None, np.ndarray | None]:
         ds = split.dataset
         lang = self._language(split, pair_ids) if "lang" in self.modality else None
-        grid = _cosine_rows(coarse_grids(ds, pair_ids)) if "grid" in self.modality else None
+        grid = unit_rows(coarse_grids(ds, pair_ids)) if "grid" in self.modality else None
         return lang, grid
 
     def fit(self, split: FoldSplit) -> None:

@@ -22,13 +22,18 @@ DECODINGS = ("argmax", "mbr")
 DEFAULT_MBR_TEMPERATURE = 0.25
 
 
+def standardise(scores: np.ndarray) -> np.ndarray:
+    """(Q, N) float64 rows at zero mean and unit std (a constant row becomes zeros)."""
+    s = np.atleast_2d(np.asarray(scores, np.float64))
+    std = s.std(axis=1, keepdims=True)
+    return (s - s.mean(axis=1, keepdims=True)) / np.where(std > 0, std, 1.0)
+
+
 def mbr_weights(scores: np.ndarray, temperature: float) -> np.ndarray:
     """(Q, P) row-stochastic weights softmax(z / T) of row-standardised scores (a constant row: uniform)."""
     if not temperature > 0:
         raise ValueError(f"MBR temperature must be > 0, got {temperature}")
-    s = np.asarray(scores, np.float64)
-    std = s.std(axis=1, keepdims=True)
-    z = (s - s.mean(axis=1, keepdims=True)) / np.where(std > 0, std, 1.0)
+    z = standardise(scores)
     e = np.exp((z - z.max(axis=1, keepdims=True)) / temperature)
     return e / e.sum(axis=1, keepdims=True)
 

@@ -28,20 +28,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from dme.evaluation.decoding import standardise
 from dme.language import Vocabulary
 
 FUSION_LANGUAGES = ("bow", "minilm", "both")
 # the weights ``train.lang_fusion=auto`` chooses from on the validation objects (0 first: ties keep the paper's)
 AUTO_WEIGHTS = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0)
 MAX_LANG_FUSION = 16.0  # the largest weight the service takes (beyond it the language alone decides)
-
-
-def standardise(scores: np.ndarray) -> np.ndarray:
-    """(Q, N) rows at zero mean and unit std (a constant row becomes zeros)."""
-    s = np.asarray(scores, np.float64)
-    s = np.atleast_2d(s)
-    std = s.std(axis=1, keepdims=True)
-    return (s - s.mean(axis=1, keepdims=True)) / np.where(std > 0, std, 1.0)
 
 
 def fuse(scores: np.ndarray, language_sims: np.ndarray, weight: float) -> np.ndarray:
@@ -57,7 +50,8 @@ def fuse(scores: np.ndarray, language_sims: np.ndarray, weight: float) -> np.nda
     return standardise(s) + weight * standardise(lang)
 
 
-def _unit_rows(a: np.ndarray) -> np.ndarray:
+def unit_rows(a: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit length (float64; zero rows stay zero): their dot products are cosines."""
     a = np.asarray(a, np.float64)
     n = np.linalg.norm(a, axis=1, keepdims=True)
     return np.divide(a, n, out=np.zeros_like(a), where=n > 0)
@@ -76,7 +70,7 @@ def language_vectors(
         bow = vocab.bag_of_words_batch([list(t) for t in token_lists]).astype(np.float64)
         bow = bow.reshape(len(token_lists), len(vocab))
         bow[:, 0] = 0.0  # <unk>: unknown words never match
-        parts.append(_unit_rows(bow))
+        parts.append(unit_rows(bow))
     if language in ("minilm", "both"):
         from dme.language_encoder import DIM, embed_texts, encoder_text
         from dme.spelling import correct_text
@@ -87,5 +81,5 @@ def language_vectors(
             raise ValueError(f"language_vectors: {len(texts)} texts for {len(token_lists)} token lists")
         texts = [correct_text(t, vocab) for t in texts]  # typos corrected against vocab (dme.spelling)
         emb = embed_texts(texts) if len(texts) else np.zeros((0, DIM), np.float32)
-        parts.append(_unit_rows(emb))
+        parts.append(unit_rows(emb))
     return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1) / np.sqrt(2.0)

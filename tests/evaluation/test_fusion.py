@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dme.evaluation.fusion import fuse, language_vectors, standardise
+from dme.evaluation.decoding import standardise
+from dme.evaluation.fusion import fuse, language_vectors
 from dme.language import Vocabulary, tokenize
 
 
