@@ -60,6 +60,19 @@ ORDINALS: dict[str, int] = {
     "last": -1,
 }
 _FROM_WINDOW = 5  # "the second drawer from the top": the direction word within this many tokens after "from"
+# a direction word that says where the part MOVES, not where it is: "slide it to the right", "turn the knob left",
+# "swing it right", "move it from left to right" (see :func:`motion_directions`)
+_TOWARDS = frozenset({"to", "towards", "toward", "into"})
+_SKIP = frozenset({"the", "your", "its", "far", "very", "all", "way", "back"})  # between "to" and the word
+_PRONOUNS = frozenset({"it", "them", "this", "that", "one"})
+_NOT_A_NOUN = frozenset(
+    {"the", "a", "an", "your", "my", "its", "this", "that", "on", "at", "in", "of", "from", "near", "by", "and", "or",
+     "far", "very", "most", "hand", "second", "third", "upper", "lower"}
+)  # fmt: skip
+_CLAUSE_END = frozenset(
+    {"all", "and", "until", "please", "thanks", "then", "so", "fully", "completely", "slightly", "again", "twice",
+     "once", "as", "a", "by", "to", "till", "gently", "slowly", "now"}
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -78,10 +91,46 @@ class SpatialSettings(Protocol):
     spatial_ratio: float  # candidates with ψ ≥ ratio · max ψ compete on position
 
 
-def location_terms(tokens: Sequence[str]) -> list[LocationTerm]:
-    """The location terms of ``tokens``; contradicting direction words on one axis ("from left to right") cancel."""
+def motion_directions(tokens: Sequence[str]) -> list[bool]:
+    """Per token: True where a direction word says which way the part moves rather than which part it is.
+
+    A direction word is a motion direction after "to" / "towards" / "into" ("to the right", "all the way to the
+    left"; not "to the left of the sink", which places it), right after an object pronoun ("swing it right"), or
+    right after the verb's object at the end of a clause ("turn the knob left please"; a word before a noun, "the
+    cabinet left door", stays a location). Once a motion direction is found, "from the left" in the same
+    instruction is the motion's start ("move it from left to right"). Words before the part's noun ("the top
+    handle") and after "on" / "at" / "in" ("the knob on the left") are locations.
+    """
     toks = list(tokens)
-    used = [False] * len(toks)
+    out = [False] * len(toks)
+    for i, t in enumerate(toks):
+        if t not in SPATIAL_WORDS:
+            continue
+        nxt = toks[i + 1] if i + 1 < len(toks) else None
+        j = i - 1
+        while j >= 0 and toks[j] in _SKIP:
+            j -= 1
+        prev = toks[i - 1] if i > 0 else None
+        if (j >= 0 and toks[j] in _TOWARDS and nxt != "of") or prev in _PRONOUNS:
+            out[i] = True
+        elif prev is not None and prev not in _NOT_A_NOUN and prev not in SPATIAL_WORDS and prev not in ORDINALS:
+            out[i] = nxt is None or nxt in _CLAUSE_END
+    if any(out):
+        for i, t in enumerate(toks):
+            if (
+                t in SPATIAL_WORDS
+                and i >= 1
+                and (toks[i - 1] == "from" or (i >= 2 and toks[i - 2 : i] == ["from", "the"]))
+            ):
+                out[i] = out[i] or not any(o in ORDINALS for o in toks[max(0, i - 2 - _FROM_WINDOW) : i])
+    return out
+
+
+def location_terms(tokens: Sequence[str]) -> list[LocationTerm]:
+    """The location terms of ``tokens``; contradicting direction words on one axis cancel; direction words that say
+    where the part moves (:func:`motion_directions`) are not location terms."""
+    toks = list(tokens)
+    used = motion_directions(toks)
     terms: list[LocationTerm] = []
     for i, t in enumerate(toks):
         if t not in ORDINALS:

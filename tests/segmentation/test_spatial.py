@@ -6,7 +6,13 @@ import numpy as np
 
 from dme.language import tokenize
 from dme.segmentation.ranking_config import PAPER_RANKING, RankingConfig
-from dme.segmentation.spatial import LocationTerm, location_terms, spatial_preference, spatial_words
+from dme.segmentation.spatial import (
+    LocationTerm,
+    location_terms,
+    motion_directions,
+    spatial_preference,
+    spatial_words,
+)
 
 SENSOR = np.array([0.0, -1.0, 0.5])  # looking along +y: the user's right is +x, up is +z
 TARGET = np.array([0.0, 0.0, 0.5])
@@ -18,6 +24,24 @@ def test_spatial_words() -> None:
     assert spatial_words(tokenize("the middle nozzle")) == [("middle", 0.0)]
     assert spatial_words(tokenize("move it from left to right")) == []  # contradicting words cancel
     assert spatial_words(tokenize("pull the lever")) == []
+
+
+def test_motion_directions_are_not_locations() -> None:
+    """A direction word that says where the part moves does not pick the part; one that places it does."""
+    assert spatial_words(tokenize("Rotate the top handle to the left.")) == [("up", 1.0)]
+    assert spatial_words(tokenize("grab the window handle and slide it to the right")) == []
+    assert spatial_words(tokenize("swing it right")) == []
+    assert spatial_words(tokenize("turn the knob left please")) == []
+    assert spatial_words(tokenize("move the handle all the way to the right")) == []
+    assert spatial_words(tokenize("push the left pane of the window to the right")) == [("right", -1.0)]
+    # places, not motions
+    assert spatial_words(tokenize("press the knob to the left of the sink")) == [("right", -1.0)]
+    assert spatial_words(tokenize("press the button on the left")) == [("right", -1.0)]
+    assert spatial_words(tokenize("open the cabinet left door")) == [("right", -1.0)]
+    assert location_terms(tokenize("Rotate the third dial from the left to the right")) == [
+        LocationTerm("right", -1.0, 3)
+    ]
+    assert motion_directions(tokenize("turn the bottom knob to the left")) == [False] * 6 + [True]
 
 
 def test_spatial_preference_orders_competitors() -> None:
