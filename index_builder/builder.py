@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from dme.data.dataset import Dataset
 from dme.data.loading import load_dataset
+from dme.data.types import DataError
 from index_builder.artifact import (
     DTW_FILE,
     INDEX_FILE,
@@ -56,6 +57,7 @@ class BuildConfig:
     index: IndexConfig = field(default_factory=IndexConfig)
     batch_size: int = 1024
     segments: bool = True  # build the training-segment database when dme.segmentation provides one
+    segments_dataset: str | None = None  # the database's dataset (default options), when not ``dataset``'s own
     # the part ranking's instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (RankingConfig)
     ranking_language: str = "bow"
     segmentation: dict[str, Any] = field(default_factory=dict)  # SegmentationConfig settings (recorded in the db)
@@ -193,6 +195,18 @@ def build_segment_database(
     return True
 
 
+def segments_source(config: BuildConfig, ds: Dataset) -> Dataset:
+    """The dataset whose labelled scenes make the segment database: ``config.segments_dataset`` when set (loaded by
+    name with default options), else the library's own ``ds``."""
+    if config.segments_dataset is None or config.segments_dataset == config.dataset:
+        return ds
+    print(f"build-index: segment database from dataset {config.segments_dataset!r}", file=sys.stderr)
+    try:
+        return load_dataset(config.segments_dataset)
+    except (DataError, OSError) as exc:
+        raise ArtifactError(f"--segments-dataset {config.segments_dataset!r}: {exc}") from None
+
+
 def write_library_dtw(trajs: list[Any], tmp: Path, max_n: int) -> bool:
     """``dtw_mt.npy``: DTW-MT between every two library trajectories (library row order, float32), for the
     service's minimum-Bayes-risk decoding; skipped (False) for a library of more than ``max_n``."""
@@ -267,7 +281,7 @@ def build_artifact(
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="dtw-mt") as pool:
             dtw_job = pool.submit(write_library_dtw, trajs, tmp, config.dtw_matrix_max)
             has_segments = config.segments and build_segment_database(
-                ds, tmp, config.ranking_language, config.segmentation, config.ranking
+                segments_source(config, ds), tmp, config.ranking_language, config.segmentation, config.ranking
             )
             has_dtw = dtw_job.result()
         cfg = asdict(config)

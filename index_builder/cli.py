@@ -62,6 +62,13 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--batch-size", type=int, default=1024, help="trajectories embedded per batch")
     parser.add_argument("--no-segments", action="store_true", help="skip the training-segment database")
     parser.add_argument(
+        "--segments-dataset",
+        default=None,
+        metavar="DATASET",
+        help="build the training-segment database (part ranking) from this dataset instead of --dataset, e.g. a "
+        "household library ranked with the synthetic world's segments (loaded with default options)",
+    )
+    parser.add_argument(
         "--ranking-language",
         choices=["bow", "minilm", "both"],
         default="bow",
@@ -118,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         ),
         batch_size=args.batch_size,
         segments=not args.no_segments,
+        segments_dataset=args.segments_dataset,
         ranking_language=args.ranking_language,
         segmentation=parse_key_values(args.segmentation, "--segmentation"),
         ranking=parse_key_values(args.ranking, "--ranking"),
