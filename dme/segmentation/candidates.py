@@ -75,6 +75,14 @@ class SegmentationConfig:
     remove_planes: bool = True
     max_planes: int = 3
     plane_distance: float = 0.008
+    # a background plane's inlier band widens with the depth noise: max(plane_distance, plane_noise_k · σ(r)),
+    # σ(r) = plane_noise_1m · r² at range r from the sensor (RealSense-like 2.5 mm at 1 m, as in
+    # docs/real-scenes.md and the scene benchmark's sensor; 0 = a fixed band)
+    plane_noise_1m: float = 0.0025
+    plane_noise_k: float = 2.5
+    # drop DoN candidates that stand less than patch_noise_k · σ(r) above their body surface (median height): flat
+    # patches of a noisy surface, where the small-radius normals follow the noise (needs plane_noise_1m > 0; 0 = off)
+    patch_noise_k: float = 0.0
     plane_min_fraction: float = 0.15
     plane_min_extent: float = 0.3
     plane_behind_fraction: float = (
@@ -290,6 +298,10 @@ def remove_dominant_planes(
         return keep
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     rng = np.random.default_rng(config.seed)
+    band: np.ndarray | float = config.plane_distance
+    if config.plane_noise_1m > 0:
+        r2 = np.sum((np.asarray(points, np.float64) - origin) ** 2, axis=1)
+        band = np.maximum(config.plane_distance, config.plane_noise_k * config.plane_noise_1m * r2)
     searchable = np.ones(len(points), bool)
     removed = 0
     for _ in range(config.max_planes + 2):  # up to two non-background planes may come first
@@ -303,7 +315,7 @@ def remove_dominant_planes(
         if normal @ origin + d < 0:  # orient the plane's normal towards the sensor
             normal, d = -normal, -d
         signed = points @ normal + d
-        on_plane = searchable & (np.abs(signed) < config.plane_distance)
+        on_plane = searchable & (np.abs(signed) < band)
         inliers = np.flatnonzero(on_plane)
         if inliers.size < config.plane_min_fraction * np.count_nonzero(keep):
             break
@@ -311,7 +323,8 @@ def remove_dominant_planes(
         pts = points[inliers]
         wide = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) >= config.plane_min_extent
         others = keep & ~on_plane
-        in_front = float(np.mean(signed[others] > -config.plane_distance)) if others.any() else 1.0
+        tol = band[others] if isinstance(band, np.ndarray) else band
+        in_front = float(np.mean(signed[others] > -tol)) if others.any() else 1.0
         if wide and in_front >= config.plane_behind_fraction:
             keep[inliers] = False
             removed += 1
@@ -416,6 +429,9 @@ def generate_candidates(
                 for si, grown, _, _ in completed:
                     extra += _nested(kpts, normals[cfg.scales[si].radius_small], grown, origin, eps[si], cfg, si)
             completed = _deduplicate(completed + extra, cfg.dedup_iou)
+    if cfg.patch_noise_k > 0 and cfg.plane_noise_1m > 0:
+        with _timed(t, "completion"):
+            completed = [it for it in completed if not _noise_patch(kpts, it, origin, cfg)]
     if cfg.panels:
         with _timed(t, "panels"):
             small = normals[cfg.scales[0].radius_small]
@@ -437,6 +453,18 @@ def generate_candidates(
             frame = part_frame(cpts, body_n, origin, offset, cfg.up, cfg.user_right)
             candidates.append(Candidate(rows, cpts, frame, body_n, si, kidx[grown]))
     return SegmentationResult(candidates, origin, down.astype(np.float32), down_index, kept, t)
+
+
+def _noise_patch(kpts: np.ndarray, item: _Item, origin: np.ndarray, cfg: SegmentationConfig) -> bool:
+    """True when a completed candidate's points stand, at the median, less than ``patch_noise_k`` depth-noise σ above
+    its body surface: a patch of the surface itself (σ(r) = ``plane_noise_1m`` · r² at its centroid's range)."""
+    _, v, n, surface = item
+    if surface is None:
+        return False
+    p = kpts[v]
+    r2 = float(np.sum((p.mean(axis=0) - origin) ** 2))
+    height = float(np.median((p - surface) @ n))
+    return height < cfg.patch_noise_k * cfg.plane_noise_1m * r2
 
 
 def _euclidean_clusters(kpts: np.ndarray, sel: np.ndarray, eps: float, cfg: SegmentationConfig) -> list[np.ndarray]:

@@ -100,3 +100,48 @@ def test_two_parameter_sets_are_combined_without_duplicates() -> None:
 def test_bad_scene_is_refused() -> None:
     with pytest.raises(PointCloudError, match="same position"):
         generate_candidates(np.ones((100, 3)))
+
+
+def _noisy(pts: np.ndarray, rng: np.random.Generator, sigma_1m: float = 0.0025) -> np.ndarray:
+    """RealSense-like depth noise along the rays from a sensor at the origin: σ = sigma_1m · r²."""
+    ray = pts / np.linalg.norm(pts, axis=1, keepdims=True)
+    return pts + ray * rng.normal(0, 1, (len(pts), 1)) * sigma_1m * np.sum(pts**2, axis=1, keepdims=True)
+
+
+def test_background_band_follows_the_depth_noise() -> None:
+    """A wall 1.6 m away (σ ≈ 6.4 mm) behind an object: a fixed 8 mm band leaves the wall's noisy returns behind
+    (scattered points that DoN then fires on); the range-dependent band removes the wall and keeps the object."""
+    from dme.segmentation.candidates import remove_dominant_planes
+
+    rng = np.random.default_rng(0)
+    wall = np.column_stack([rng.uniform(-0.6, 0.6, 60_000), np.full(60_000, 1.6), rng.uniform(-0.5, 0.5, 60_000)])
+    thing = rng.uniform([-0.15, 1.2, -0.15], [0.15, 1.45, 0.15], (30_000, 3))  # 15–40 cm in front of the wall
+    pts = _noisy(np.concatenate([wall, thing]), rng)
+    is_wall = np.arange(len(pts)) < len(wall)
+    fixed = remove_dominant_planes(pts, SegmentationConfig(plane_noise_1m=0.0), np.zeros(3))
+    ranged = remove_dominant_planes(pts, SegmentationConfig(), np.zeros(3))
+    assert np.mean(fixed[is_wall]) > 0.1  # > 10 % of the wall survives the fixed band
+    assert np.mean(ranged[is_wall]) < 0.02
+    assert np.all(ranged[~is_wall])
+
+
+def test_noise_patches_are_not_candidates() -> None:
+    """A candidate whose points stand, at the median, less than one noise σ above its body surface is a patch of the
+    surface; a knob 3 cm out of it is not; a candidate without a fitted surface is kept."""
+    from dme.segmentation.candidates import _noise_patch
+
+    rng = np.random.default_rng(0)
+    cfg = SegmentationConfig(patch_noise_k=1.0)  # off by default (docs/results.md, "Scene path")
+    sigma = cfg.plane_noise_1m * 1.5**2  # at the candidates' range, 1.5 m
+    xz = rng.uniform(-0.02, 0.02, (200, 2))
+    patch = np.column_stack([xz[:, 0], 1.5 + np.abs(rng.normal(0, sigma, 200)), xz[:, 1]])  # above the surface
+    knob = patch + np.array([0.0, -0.03, 0.0])  # 3 cm towards the sensor
+    kpts = np.concatenate([patch, knob])
+    n, surface = np.array([0.0, -1.0, 0.0]), np.array([0.0, 1.5 + 0.5 * sigma, 0.0])  # normal towards the sensor
+    origin = np.zeros(3)
+    assert _noise_patch(kpts, (0, np.arange(200), n, surface), origin, cfg)
+    assert not _noise_patch(kpts, (0, np.arange(200, 400), n, surface), origin, cfg)
+    assert not _noise_patch(kpts, (0, np.arange(200), n, None), origin, cfg)
+    raised = np.concatenate([kpts, patch + np.array([0.0, -1.5 * sigma, 0.0])])  # ≈ 1.3 σ above the surface
+    assert not _noise_patch(raised, (0, np.arange(400, 600), n, surface), origin, cfg)
+    assert _noise_patch(raised, (0, np.arange(400, 600), n, surface), origin, replace(cfg, patch_noise_k=2.0))

@@ -8,6 +8,7 @@ import pytest
 
 from dme.data.dataset import Dataset
 from dme.data.types import Demonstration, Instruction, Manual, Pair, Part, Trajectory
+from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.evaluate import report_markdown, segmentation_report
 from dme.segmentation.frames import part_frame, to_part_frame
 from dme.segmentation.multiple import multiple_segmentations, with_multiple_segmentations
@@ -76,7 +77,10 @@ def test_segmentation_report_with_oracle_predictor(toy_dataset: Dataset) -> None
         expert = ds.demos[ds.expert_of[pair.pair_id]].trajectory
         return transform(expert, invert_transform(part.frame) @ pair.part.frame)
 
-    report = segmentation_report(ds, held_out={"b"}, predict=oracle, progress=False)
+    # the toy scenes' noise is 1 mm, isotropic: no range-dependent background band (with it, one of object a's 31
+    # candidates goes, which moves the one-object ranking database enough to lose both of b's pairs)
+    seg = SegmentationConfig(plane_noise_1m=0.0)
+    report = segmentation_report(ds, held_out={"b"}, seg_config=seg, predict=oracle, progress=False)
     overall = report["overall"]
     assert overall["pairs"] == 2
     assert overall["segmentation"] == 100.0 and overall["ranking"] == 100.0 and overall["manual_ranking"] == 100.0
