@@ -4,8 +4,9 @@
 #   bash scripts/serve_default.sh --build-only  # only make sure artifacts/default exists (used by the Dockerfile)
 # Steps (each skipped when its output exists): the shipped checkpoint dme/weights/default (DME_DEFAULT_CHECKPOINT
 # overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
-# → `dme build-index` on the synthetic dataset → artifacts/default (published atomically) → uvicorn (python -m service)
-# with language fusion on (DME_LANG_FUSION=2, DME_FUSION_LANGUAGE=bow unless set).
+# → `dme build-index` with the household world's demonstrations as the library and the synthetic world's training
+# segments for the part ranking (docs/results.md, "Scene path") → artifacts/default (published atomically) → uvicorn
+# with language fusion on (DME_LANG_FUSION=8, DME_FUSION_LANGUAGE=minilm unless set).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,13 +30,13 @@ else
   "$PY" -m dme.utils.warm_kernels &
   WARM=$!
   log "building the index → $ART"
-  "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset synthetic --out "$ART"
+  "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset household --segments-dataset synthetic --out "$ART"
   wait "$WARM" || log "kernel warm-up failed (the service compiles them itself)"
 fi
 
 if [ "${1:-}" = "--build-only" ]; then exit 0; fi
-# the product's retrieval: language fusion (bag of words), weight and language chosen on the scene benchmark's val
+# the product's retrieval: language fusion (the sentence encoder), weight and language chosen on the scene benchmark's val
 # split and its rewordings (docs/results.md, "Language fusion"); DME_LANG_FUSION=0 serves the paper's retrieval
-export DME_LANG_FUSION=${DME_LANG_FUSION:-2} DME_FUSION_LANGUAGE=${DME_FUSION_LANGUAGE:-bow}
+export DME_LANG_FUSION=${DME_LANG_FUSION:-8} DME_FUSION_LANGUAGE=${DME_FUSION_LANGUAGE:-minilm}
 log "starting the service on ${DME_HOST:-0.0.0.0}:${DME_PORT:-8000} (artifact $ART)"
 exec "$PY" -m service --artifact "$ART" --host "${DME_HOST:-0.0.0.0}" --port "${DME_PORT:-8000}"
