@@ -62,6 +62,13 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--batch-size", type=int, default=1024, help="trajectories embedded per batch")
     parser.add_argument("--no-segments", action="store_true", help="skip the training-segment database")
     parser.add_argument(
+        "--dtw-matrix-max",
+        type=int,
+        default=5000,
+        help="write the library's all-pairs DTW-MT matrix (decode=mbr) only for libraries of at most this many "
+        "trajectories (0: never)",
+    )
+    parser.add_argument(
         "--segments-dataset",
         default=None,
         metavar="DATASET",
@@ -126,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         segments=not args.no_segments,
         segments_dataset=args.segments_dataset,
+        dtw_matrix_max=args.dtw_matrix_max,
         ranking_language=args.ranking_language,
         segmentation=parse_key_values(args.segmentation, "--segmentation"),
         ranking=parse_key_values(args.ranking, "--ranking"),

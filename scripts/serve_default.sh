@@ -6,7 +6,8 @@
 # overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
 # → `dme build-index` with the household world's demonstrations as the library and the synthetic world's training
 # segments for the part ranking (docs/results.md, "Scene path") → artifacts/default (published atomically) → uvicorn
-# with language fusion on (DME_LANG_FUSION=8, DME_FUSION_LANGUAGE=minilm unless set).
+# with language fusion on (DME_LANG_FUSION=8, DME_FUSION_LANGUAGE=minilm unless set). DME_DTW_MATRIX_MAX=0 builds
+# without the library's DTW-MT matrix (no decode=mbr; a third of the build time, docs/benchmarks.md).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,7 +31,8 @@ else
   "$PY" -m dme.utils.warm_kernels &
   WARM=$!
   log "building the index → $ART"
-  "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset household --segments-dataset synthetic --out "$ART"
+  "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset household --segments-dataset synthetic \
+    --dtw-matrix-max "${DME_DTW_MATRIX_MAX:-5000}" --out "$ART"
   wait "$WARM" || log "kernel warm-up failed (the service compiles them itself)"
 fi
 

@@ -1,5 +1,6 @@
 """dme build-index --segments-dataset: the segment database (part ranking) comes from another dataset than the
-library, and the manifest records which; an unknown dataset is refused before anything is published.
+library, and the manifest records which; an unknown dataset is refused before anything is published. Also the
+CLI's --dtw-matrix-max.
 
 pytest tests/index_builder/test_build_segments_dataset.py
 """
@@ -60,3 +61,5 @@ def test_cli_option() -> None:
     base = ["--checkpoint", "c", "--out", "o"]
     assert parser.parse_args(base).segments_dataset is None
     assert parser.parse_args([*base, "--segments-dataset", "synthetic"]).segments_dataset == "synthetic"
+    assert parser.parse_args(base).dtw_matrix_max == 5000
+    assert parser.parse_args([*base, "--dtw-matrix-max", "0"]).dtw_matrix_max == 0
