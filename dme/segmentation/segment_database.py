@@ -262,5 +262,6 @@ class SegmentDatabase:
                 extents=z["extents"].astype(np.float64) if "extents" in z.files else None,
                 segmentation=None
                 if meta.get("segmentation") is None
-                else segmentation_config_from_dict(meta["segmentation"]),
+                # a file from before the noise-dependent background band was segmented with the fixed one
+                else segmentation_config_from_dict({"plane_noise_1m": 0.0, **meta["segmentation"]}),
             )

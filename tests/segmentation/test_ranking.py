@@ -116,3 +116,25 @@ def test_database_round_trip(tmp_path: Path, train_and_test) -> None:
     np.testing.assert_allclose([s for _, s in r1], [s for _, s in r2], rtol=2e-3)  # float16 storage
     with np.load(path, allow_pickle=False) as z:  # loads without pickle
         assert "grid_data" in z
+
+
+def test_database_keeps_the_segmentation_it_was_built_with(tmp_path: Path) -> None:
+    """The stored segmentation comes back as saved; a file written before the noise-dependent background band (no
+    ``plane_noise_1m`` key) comes back with the fixed band it was segmented with, not today's default."""
+    import json
+
+    from dme.segmentation.candidates import SegmentationConfig
+
+    db = SegmentDatabase.from_segments([np.zeros((20, 3), np.float32)], [True], [(0, ("push",))])
+    db.segmentation = SegmentationConfig()
+    db.save(tmp_path / "now.npz")
+    assert SegmentDatabase.load(tmp_path / "now.npz").segmentation == SegmentationConfig()
+    with np.load(tmp_path / "now.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta"]))
+    del meta["segmentation"]["plane_noise_1m"], meta["segmentation"]["plane_noise_k"]
+    del meta["segmentation"]["patch_noise_k"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez_compressed(tmp_path / "old.npz", **arrays)
+    old = SegmentDatabase.load(tmp_path / "old.npz").segmentation
+    assert old is not None and old.plane_noise_1m == 0.0 and SegmentationConfig().plane_noise_1m > 0
