@@ -298,10 +298,8 @@ def remove_dominant_planes(
         return keep
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     rng = np.random.default_rng(config.seed)
-    band: np.ndarray | float = config.plane_distance
-    if config.plane_noise_1m > 0:
-        r2 = np.sum((np.asarray(points, np.float64) - origin) ** 2, axis=1)
-        band = np.maximum(config.plane_distance, config.plane_noise_k * config.plane_noise_1m * r2)
+    r2 = np.sum((np.asarray(points, np.float64) - origin) ** 2, axis=1)
+    band = np.maximum(config.plane_distance, config.plane_noise_k * config.plane_noise_1m * r2)  # per point
     searchable = np.ones(len(points), bool)
     removed = 0
     for _ in range(config.max_planes + 2):  # up to two non-background planes may come first
@@ -323,8 +321,7 @@ def remove_dominant_planes(
         pts = points[inliers]
         wide = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) >= config.plane_min_extent
         others = keep & ~on_plane
-        tol = band[others] if isinstance(band, np.ndarray) else band
-        in_front = float(np.mean(signed[others] > -tol)) if others.any() else 1.0
+        in_front = float(np.mean(signed[others] > -band[others])) if others.any() else 1.0
         if wide and in_front >= config.plane_behind_fraction:
             keep[inliers] = False
             removed += 1

@@ -67,8 +67,8 @@ _SKIP = frozenset({"the", "your", "its", "far", "very", "all", "way", "back"})  
 _PRONOUNS = frozenset({"it", "them", "this", "that", "one"})
 _NOT_A_NOUN = frozenset(
     {"the", "a", "an", "your", "my", "its", "this", "that", "on", "at", "in", "of", "from", "near", "by", "and", "or",
-     "far", "very", "most", "hand", "second", "third", "upper", "lower"}
-)  # fmt: skip
+     "far", "very", "most", "hand"}
+)  # fmt: skip  # besides the spatial words and ordinals themselves
 _CLAUSE_END = frozenset(
     {"all", "and", "until", "please", "thanks", "then", "so", "fully", "completely", "slightly", "again", "twice",
      "once", "as", "a", "by", "to", "till", "gently", "slowly", "now"}
