@@ -61,6 +61,9 @@ class BuildConfig:
     # the part ranking's instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (RankingConfig)
     ranking_language: str = "bow"
     segmentation: dict[str, Any] = field(default_factory=dict)  # SegmentationConfig settings (recorded in the db)
+    # settings on top of ``segmentation`` for the scenes the service segments, not the training scenes (e.g. panels:
+    # the training world's database has no face-like segment to learn from, the ranking's kind term picks them)
+    scene_segmentation: dict[str, Any] = field(default_factory=dict)
     ranking: dict[str, Any] = field(default_factory=dict)  # RankingConfig settings besides the language
     # the library's all-pairs DTW-MT (dtw_mt.npy, float32) for the service's decode=mbr, when the library has at most
     # this many trajectories (n² entries: 5,000 → 100 MB, ~12.5 M pairs); 0 = never
@@ -149,6 +152,7 @@ def build_segment_database(
     language: str = "bow",
     segmentation: dict[str, Any] | None = None,
     ranking_settings: dict[str, Any] | None = None,
+    scene_segmentation: dict[str, Any] | None = None,
 ) -> bool:
     """Write the training-segment database (every object of the dataset) to ``tmp/segments.npz``; ``language`` is
     its instruction similarity (``RankingConfig.language``: with minilm or both the training instructions' sentence
@@ -158,7 +162,8 @@ def build_segment_database(
     the training scenes, fitted feature weights); for a dataset without scenes, a database of the
     labelled parts and their instructions only (every segment manipulable, feature weights zero). ``segmentation``
     and ``ranking_settings``: settings of ``SegmentationConfig`` and ``RankingConfig`` (the database records both,
-    so the service segments and ranks scenes as its training candidates were)."""
+    so the service segments and ranks scenes as its training candidates were); ``scene_segmentation``: settings on
+    top of ``segmentation`` that only the service's scenes get (the database records the merged settings)."""
     from dme.language_encoder import instruction_text
     from dme.segmentation.candidates import segmentation_config_from_dict
     from dme.segmentation.ranking_config import RankingConfig
@@ -167,6 +172,7 @@ def build_segment_database(
 
     try:
         seg_config = segmentation_config_from_dict(segmentation or {})
+        scene_config = segmentation_config_from_dict({**(segmentation or {}), **(scene_segmentation or {})})
         rank_config = RankingConfig(**{**(ranking_settings or {}), "language": language})
     except (TypeError, ValueError) as exc:
         raise ArtifactError(f"segmentation/ranking settings: {exc}") from None
@@ -189,7 +195,7 @@ def build_segment_database(
             return False
         names = [f"{o}/{p}" for o, p in index]
         db = SegmentDatabase.from_segments(points, [True] * len(points), instructions, rank_config, names, texts)
-    db.segmentation = seg_config  # the service segments scenes with the settings asked for
+    db.segmentation = scene_config  # the service segments scenes with the settings asked for
     print(f"build-index: segment database with {len(db)} segments (language {language})", file=sys.stderr)
     db.save(tmp / SEGMENTS_FILE)
     return True
@@ -281,8 +287,9 @@ def build_artifact(
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="dtw-mt") as pool:
             dtw_job = pool.submit(write_library_dtw, trajs, tmp, config.dtw_matrix_max)
             has_segments = config.segments and build_segment_database(
-                segments_source(config, ds), tmp, config.ranking_language, config.segmentation, config.ranking
-            )
+                segments_source(config, ds), tmp, config.ranking_language, config.segmentation, config.ranking,
+                config.scene_segmentation,
+            )  # fmt: skip
             has_dtw = dtw_job.result()
         cfg = asdict(config)
         cfg["index"] = config.index.to_json()

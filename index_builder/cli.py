@@ -91,6 +91,14 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         " recorded in segments.npz, so the service segments scenes the same way",
     )
     parser.add_argument(
+        "--scene-segmentation",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="segmentation setting for the scenes the service segments only (on top of --segmentation; the training "
+        "scenes of the segment database do not get it), e.g. --scene-segmentation panels=true",
+    )
+    parser.add_argument(
         "--ranking",
         action="append",
         default=[],
@@ -136,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
         dtw_matrix_max=args.dtw_matrix_max,
         ranking_language=args.ranking_language,
         segmentation=parse_key_values(args.segmentation, "--segmentation"),
+        scene_segmentation=parse_key_values(args.scene_segmentation, "--scene-segmentation"),
         ranking=parse_key_values(args.ranking, "--ranking"),
     )
     out = args.out or args.base

@@ -5,7 +5,8 @@
 # Steps (each skipped when its output exists): the shipped checkpoint dme/weights/default (DME_DEFAULT_CHECKPOINT
 # overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
 # → `dme build-index` with the household world's demonstrations as the library and the synthetic world's training
-# segments for the part ranking (docs/results.md, "Scene path") → artifacts/default (published atomically) → uvicorn
+# segments for the part ranking, the request scenes also cut into panel candidates (drawer fronts, doors; docs/results.md,
+# "Scene path") → artifacts/default (published atomically) → uvicorn
 # with language fusion on (DME_LANG_FUSION=8, DME_FUSION_LANGUAGE=minilm unless set). DME_DTW_MATRIX_MAX=0 builds
 # without the library's DTW-MT matrix (no decode=mbr; a third of the build time, docs/benchmarks.md).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
@@ -32,7 +33,7 @@ else
   WARM=$!
   log "building the index → $ART"
   "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset household --segments-dataset synthetic \
-    --dtw-matrix-max "${DME_DTW_MATRIX_MAX:-5000}" --out "$ART"
+    --scene-segmentation panels=true --dtw-matrix-max "${DME_DTW_MATRIX_MAX:-5000}" --out "$ART"
   wait "$WARM" || log "kernel warm-up failed (the service compiles them itself)"
 fi
 

@@ -147,6 +147,7 @@ class Candidate:
     body_normal: np.ndarray  # (3,) unit normal of the body surface behind the candidate, towards the sensor
     scale: int  # index of the parameter set that produced it (len(scales): a panel)
     voxels: np.ndarray = field(repr=False)  # (k,) indices into the down-sampled cloud
+    panel: bool = False  # from the panel step (a flat face, :mod:`.panels`), not a Difference-of-Normals cluster
 
     def __len__(self) -> int:
         return int(self.indices.shape[0])
@@ -448,7 +449,7 @@ def generate_candidates(
             cpts = pts[rows]
             offset = None if surface is None else float(np.dot(cpts.mean(axis=0) - surface, body_n))
             frame = part_frame(cpts, body_n, origin, offset, cfg.up, cfg.user_right)
-            candidates.append(Candidate(rows, cpts, frame, body_n, si, kidx[grown]))
+            candidates.append(Candidate(rows, cpts, frame, body_n, si, kidx[grown], panel=si == len(cfg.scales)))
     return SegmentationResult(candidates, origin, down.astype(np.float32), down_index, kept, t)
 
 

@@ -77,11 +77,22 @@ def sparse_grids(grids: Sequence[np.ndarray]) -> sparse.csr_matrix:
     return sparse.csr_matrix((data, indices, indptr), shape=(len(rows), GRID_DIM))
 
 
-def candidate_grids(candidates: Sequence[object], threads: int = 1) -> sparse.csr_matrix:
+def candidate_grids(
+    candidates: Sequence[object], threads: int = 1, rows: np.ndarray | None = None
+) -> sparse.csr_matrix:
     """Sparse grids of candidates (objects with ``part_points()``, e.g. :class:`~.candidates.Candidate`);
-    ``threads`` > 1 computes them on that many threads (the convolutions release the GIL: ~1.8× on 2 cores)."""
-    clouds = [c.part_points() for c in candidates]  # type: ignore[attr-defined]
+    ``threads`` > 1 computes them on that many threads (the convolutions release the GIL: ~1.8× on 2 cores);
+    ``rows``: compute only these candidates' grids, the other rows stay empty (cosine 0 with everything)."""
+    todo = np.arange(len(candidates)) if rows is None else np.asarray(rows, np.int64)
+    clouds = [candidates[int(i)].part_points() for i in todo]  # type: ignore[attr-defined]
     if threads > 1 and len(clouds) > 1:
         with ThreadPoolExecutor(min(threads, len(clouds)), thread_name_prefix="dme-grids") as pool:
-            return sparse_grids(list(pool.map(segment_grid, clouds)))
-    return sparse_grids([segment_grid(p) for p in clouds])
+            g = sparse_grids(list(pool.map(segment_grid, clouds)))
+    else:
+        g = sparse_grids([segment_grid(p) for p in clouds])
+    if rows is None:
+        return g
+    place = sparse.csr_matrix(
+        (np.ones(len(todo), np.float32), (todo, np.arange(len(todo)))), (len(candidates), len(todo))
+    )
+    return (place @ g).tocsr()

@@ -33,6 +33,11 @@ class RankingConfig:
     spatial_ratio: float = 0.3  # candidates with ψ ≥ ratio · max ψ compete on position
     # σ (log units) of the size similarity multiplying every grid cosine (:mod:`.size`); 0 = off (the paper)
     size_sigma: float = 0.0
+    # the part's kind named by the instruction (:mod:`.part_words`: a face — drawer, door, sash — or a grasp feature —
+    # handle, knob, button): candidates of the other kind (panel vs Difference-of-Normals cluster) are scaled by
+    # 1 − kind_weight when the named kind has any candidate; 0 = off (the paper); it only acts where the segmentation
+    # makes panels (SegmentationConfig.panels)
+    kind_weight: float = 1.0
     language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
 
     def __post_init__(self) -> None:
@@ -40,4 +45,4 @@ class RankingConfig:
             raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
 
 
-PAPER_RANKING = RankingConfig(spatial_weight=0.0)  # the paper's ψ with the previous constants (no location words)
+PAPER_RANKING = RankingConfig(spatial_weight=0.0, kind_weight=0.0)  # the paper's ψ (no location or kind words)

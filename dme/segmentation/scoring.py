@@ -49,11 +49,15 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linear_sum_assignment
 
+from dme.segmentation.frames import UP
 from dme.segmentation.grid_features import candidate_grids
+from dme.segmentation.part_words import face_is_level, part_kind
 from dme.segmentation.scene_features import candidate_features
 from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.size import extents_of, size_similarity
 from dme.segmentation.spatial import spatial_preference
+
+_COS_45 = float(np.cos(np.radians(45.0)))
 
 
 @dataclass(eq=False)
@@ -84,7 +88,11 @@ def score_candidates(
     if n == 0:
         z = np.zeros(0)
         return RankingTerms(z, z, z, z, z, z)
-    g = candidate_grids(candidates) if grids is None else grids
+    g = (
+        candidate_grids(candidates, rows=_rows_to_grid(candidates, [instruction_tokens], db))
+        if grids is None
+        else grids
+    )
     sim = db.grid_similarities(g)
     if db.config.size_sigma > 0 and db.extents is not None:
         ext = extents_of([c.points for c in candidates]) if extents is None else extents  # type: ignore[attr-defined]
@@ -100,6 +108,8 @@ def score_candidates(
         d = np.linalg.norm(cents - np.asarray(pointed, np.float64).reshape(1, 3), axis=1)
         pointing = np.exp(-(d**2) / (2 * cfg.pointed_sigma**2))
     score = psi_feat**cfg.feat_power * (psi_pc + cfg.lang_weight * psi_lang) * pointing
+    if cfg.kind_weight > 0:
+        score = score * kind_preference(candidates, instruction_tokens, cfg.kind_weight)
     spatial = np.ones(n)
     if cfg.spatial_weight > 0 and pointed is None:  # a pointed point says where more precisely than words
         origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
@@ -107,6 +117,50 @@ def score_candidates(
         spatial = spatial_preference(cents, score, instruction_tokens, origin, target, cfg)
         score = score * spatial
     return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial)
+
+
+def kind_mask(candidates: Sequence[object], instruction_tokens: Sequence[str]) -> np.ndarray | None:
+    """(C,) bool: the candidates of the kind the instruction names (:func:`.part_words.part_kind`); None when the
+    words name no kind or no candidate is of that kind. A ``feature`` is a Difference-of-Normals candidate; a
+    ``face`` a panel candidate, upright (plane normal within 45° of level) unless the noun names a level face (a
+    lid: :func:`.part_words.face_is_level`) — "the top drawer" is not the cabinet's top."""
+    kind = part_kind(instruction_tokens)
+    if kind is None or not candidates:
+        return None
+    panel = np.array([bool(getattr(c, "panel", False)) for c in candidates])
+    if kind == "feature":
+        right = ~panel
+    else:
+        right = panel
+        if not face_is_level(instruction_tokens):
+            n = np.stack([np.asarray(c.body_normal, np.float64) for c in candidates])  # type: ignore[attr-defined]
+            right = right & (np.abs(n @ UP) < _COS_45)
+    return right if right.any() else None
+
+
+def kind_preference(candidates: Sequence[object], instruction_tokens: Sequence[str], weight: float) -> np.ndarray:
+    """(C,) 1 for the candidates of :func:`kind_mask`, 1 − ``weight`` for the others (all ones without a mask)."""
+    out = np.ones(len(candidates))
+    right = kind_mask(candidates, instruction_tokens)
+    if right is not None:
+        out[~right] = 1.0 - weight
+    return out
+
+
+def _rows_to_grid(
+    candidates: Sequence[object], steps_tokens: Sequence[Sequence[str]], db: SegmentDatabase
+) -> np.ndarray | None:
+    """The candidates whose grids can change a score: with ``kind_weight`` 1 a candidate of the other kind scores 0
+    in a step whatever its grid, so only the union over the steps of their kind masks (None: all)."""
+    if db.config.kind_weight < 1.0:
+        return None
+    need = np.zeros(len(candidates), bool)
+    for tokens in steps_tokens:
+        mask = kind_mask(candidates, tokens)
+        if mask is None:
+            return None
+        need |= mask
+    return np.flatnonzero(need)
 
 
 def rank_candidates(
@@ -135,7 +189,7 @@ def step_probabilities(
     """(steps, C): per manual step the candidates' ψ clipped at 0 and renormalised over the candidates (ψ⁺ / Σψ⁺;
     uniform when every ψ is 0) — what :func:`choose_parts_for_manual` picks from, for callers that also want the
     runners-up; ``threads``: for the candidates' grids (:func:`.grid_features.candidate_grids`)."""
-    grids = candidate_grids(candidates, threads)
+    grids = candidate_grids(candidates, threads, _rows_to_grid(candidates, steps_tokens, db))
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     feats = candidate_features(scene_points, candidates, origin)
     sized = db.config.size_sigma > 0 and db.extents is not None

@@ -1,6 +1,6 @@
 """dme build-index --segments-dataset: the segment database (part ranking) comes from another dataset than the
 library, and the manifest records which; an unknown dataset is refused before anything is published. Also the
-CLI's --dtw-matrix-max.
+CLI's --dtw-matrix-max, and --scene-segmentation (settings for the service's scenes only).
 
 pytest tests/index_builder/test_build_segments_dataset.py
 """
@@ -47,6 +47,28 @@ def test_segments_come_from_the_named_dataset(tmp_path: Path, monkeypatch: pytes
     assert m["counts"]["trajectories"] == own["counts"]["trajectories"]  # the library is the same
 
 
+def test_scene_segmentation_reaches_the_served_scenes_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import dme.segmentation.training_segments as training_segments
+
+    ckpt = LinearModel(seed=3).save(tmp_path / "ckpt")
+    library = tiny_dataset(seed=0)
+    own = build_artifact(BuildConfig(str(ckpt)), tmp_path / "own", load_linear_model, dataset=library)
+    seen = []  # the segmentation the training scenes are segmented with
+
+    def fake_database(ds, folds, rank_config, seg_config):
+        seen.append(seg_config)
+        return load_artifact(tmp_path / "own", load_linear_model).segments
+
+    monkeypatch.setattr(training_segments, "build_segment_database", fake_database)
+    with_scenes = replace(library, scenes={"s": object()})  # only its being non-empty matters here
+    config = BuildConfig(str(ckpt), segmentation={"voxel_size": 0.005}, scene_segmentation={"panels": True})
+    m = build_artifact(config, tmp_path / "art", load_linear_model, dataset=with_scenes)
+    assert len(seen) == 1 and not seen[0].panels and seen[0].voxel_size == 0.005
+    served = load_artifact(tmp_path / "art", load_linear_model).segments.segmentation
+    assert served.panels and served.voxel_size == 0.005
+    assert m["config"]["scene_segmentation"] == {"panels": True} and own["config"]["scene_segmentation"] == {}
+
+
 def test_unknown_segments_dataset_is_refused(tmp_path: Path) -> None:
     ckpt = LinearModel(seed=3).save(tmp_path / "ckpt")
     with pytest.raises(ArtifactError, match="--segments-dataset 'nope'"):
@@ -63,3 +85,4 @@ def test_cli_option() -> None:
     assert parser.parse_args([*base, "--segments-dataset", "synthetic"]).segments_dataset == "synthetic"
     assert parser.parse_args(base).dtw_matrix_max == 5000
     assert parser.parse_args([*base, "--dtw-matrix-max", "0"]).dtw_matrix_max == 0
+    assert parser.parse_args([*base, "--scene-segmentation", "panels=true"]).scene_segmentation == ["panels=true"]

@@ -1,0 +1,75 @@
+"""Which kind of segment an instruction is about: a flat face a joint moves (a drawer front, a door, a window
+sash, a lid) or a grasp feature on a body (a handle, a knob, a button, a lever).
+
+The two kinds come from different steps of the segmentation: grasp features are the Difference-of-Normals
+candidates, faces the panel candidates (:mod:`.panels`). Their grids and sizes do not tell them apart across
+appliances (a stove knob of one model is as big as the window sash of another), but the words do: people name
+the grasp feature when they mean it ("pull the drawer open by its handle", "turn the stove knob") and the face
+otherwise ("open the top drawer", "slide the window closed"). So:
+
+* any feature noun → ``"feature"`` (the feature is what the hand takes, even when the face is named too);
+* else any face noun → ``"face"``;
+* else (``"turn on the faucet"``, ``"switch off the burner"``) → ``None``: the words do not say.
+
+Verbs that are also feature nouns ("switch the hob on", "toggle it", "press the button") are read as nouns only
+after a determiner, a possessive or another noun ("the switch", "the door's switch", "light switch").
+
+    from dme.segmentation.part_words import part_kind
+    part_kind(tokenize("open the drawer by its handle"))   # 'feature'
+    part_kind(tokenize("close the sliding door"))          # 'face'
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+FEATURE_NOUNS = frozenset(
+    {"handle", "handles", "knob", "knobs", "dial", "dials", "button", "buttons", "lever", "levers", "grip", "grips",
+     "latch", "latches", "tab", "tabs", "switch", "switches", "toggle", "toggles", "key", "keys", "trigger",
+     "pushbutton", "joystick", "slider", "crank", "wheel", "nob", "knobb", "handel", "buton"}
+)  # fmt: skip  # the last four: common misspellings
+FACE_NOUNS = frozenset(
+    {"drawer", "drawers", "draw", "draws", "door", "doors", "window", "windows", "sash", "sashes", "pane", "panes",
+     "lid", "lids", "cover", "flap", "flaps", "hatch", "panel", "shutter", "shutters", "gate", "tray",
+     "drawr", "dore"}
+)  # fmt: skip
+# words that are verbs as often as feature nouns: nouns only after one of these (or after another noun)
+_VERB_LIKE = frozenset({"switch", "toggle", "key", "crank", "trigger"})
+_DETERMINERS = frozenset({"the", "a", "an", "this", "that", "its", "your", "my", "each", "other", "power", "light",
+                          "wall", "main", "red", "black", "white", "small", "little", "big", "large", "left", "right",
+                          "top", "bottom", "middle", "upper", "lower", "first", "second", "third", "last"})  # fmt: skip
+PART_KINDS = ("face", "feature")
+
+
+def _is_noun(tokens: Sequence[str], i: int) -> bool:
+    t = tokens[i]
+    if t not in _VERB_LIKE:
+        return True
+    if i == 0:
+        return False
+    prev = tokens[i - 1]
+    # "turn on the light switch": after a determiner, an adjective or a possessive
+    return prev in _DETERMINERS or prev.endswith("'s")
+
+
+def _stem(token: str) -> str:
+    return token[:-2] if token.endswith("'s") else token
+
+
+def part_kind(tokens: Sequence[str]) -> str | None:
+    """``"feature"``, ``"face"`` or ``None`` for lower-case tokens (see the module docstring)."""
+    words = [_stem(t) for t in tokens]
+    if any(w in FEATURE_NOUNS and _is_noun(words, i) for i, w in enumerate(words)):
+        return "feature"
+    if any(w in FACE_NOUNS for w in words):
+        return "face"
+    return None
+
+
+_LEVEL_FACES = frozenset({"lid", "lids", "cover", "hatch", "tray", "trays"})
+
+
+def face_is_level(tokens: Sequence[str]) -> bool:
+    """True when the instruction's face may lie level (a lid, a cover, a hatch, a tray); drawer fronts, doors and
+    windows stand upright."""
+    return bool({_stem(t) for t in tokens} & _LEVEL_FACES)
