@@ -162,11 +162,18 @@ def spatial_words(tokens: Sequence[str]) -> list[tuple[str, float]]:
 
 
 def _levels(x: np.ndarray, gap: float) -> np.ndarray:
-    """Level index of each value: sorted values split where consecutive ones are more than ``gap`` apart."""
+    """Level index of each value: in sorted order, a value more than ``gap`` beyond the first value of the current
+    level starts the next one (a level spans at most ``gap``: evenly spread positions, such as the strips of a
+    face cut several ways, do not chain into one level)."""
     order = np.argsort(x, kind="stable")
-    breaks = np.concatenate([[0], np.cumsum(np.diff(x[order]) > gap)])
     out = np.empty(len(x), np.int64)
-    out[order] = breaks
+    level, start = 0, None
+    for i in order:
+        if start is None:
+            start = x[i]
+        elif x[i] - start > gap:
+            level, start = level + 1, x[i]
+        out[i] = level
     return out
 
 

@@ -96,3 +96,14 @@ def test_ordinal_preference_counts_levels_not_candidates() -> None:
     row = np.stack([np.array([-0.2, 0.0, 0.2]), np.zeros(3), np.full(3, 0.5)], axis=1)
     second = spatial_preference(row, np.ones(3), tokenize("turn the second knob"), SENSOR, TARGET, cfg)
     np.testing.assert_array_equal(second, [0, 1, 0])  # a horizontal row: counted from the left
+
+
+def test_evenly_spread_candidates_do_not_chain_into_one_level() -> None:
+    """A 20 cm face cut into 2, 3 and 4 equal strips: strip centroids 1.7-2.5 cm apart. Chaining consecutive gaps
+    below 3 cm made all but the lowest one level, so "the second from the top" picked the bottom strip; a level
+    spans at most 3 cm from its first (topmost) position."""
+    cfg = RankingConfig(spatial_weight=1.0, spatial_ratio=0.0)
+    z = np.array([0.075, 0.067, 0.05, 0.025, 0.0, -0.025, -0.05, -0.067, -0.075])
+    cents = np.stack([np.zeros(9), np.zeros(9), z], axis=1)
+    second = spatial_preference(cents, np.ones(9), tokenize("the second drawer from the top"), SENSOR, TARGET, cfg)
+    np.testing.assert_array_equal(second, [0, 0, 0, 1, 1, 0, 0, 0, 0])
