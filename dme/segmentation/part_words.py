@@ -25,16 +25,17 @@ from collections.abc import Sequence
 
 FEATURE_NOUNS = frozenset(
     {"handle", "handles", "knob", "knobs", "dial", "dials", "button", "buttons", "lever", "levers", "grip", "grips",
-     "latch", "latches", "tab", "tabs", "switch", "switches", "toggle", "toggles", "key", "keys", "trigger",
-     "pushbutton", "joystick", "slider", "crank", "wheel", "nob", "knobb", "handel", "buton"}
+     "handgrip", "latch", "latches", "tab", "tabs", "switch", "switches", "toggle", "toggles", "key", "keys", "trigger",
+     "pushbutton", "joystick", "slider", "crank", "wheel", "rotary", "rocker", "flipper", "nob", "knobb", "handel",
+     "buton"}
 )  # fmt: skip  # the last four: common misspellings
 FACE_NOUNS = frozenset(
     {"drawer", "drawers", "draw", "draws", "door", "doors", "window", "windows", "sash", "sashes", "pane", "panes",
-     "lid", "lids", "cover", "flap", "flaps", "hatch", "panel", "shutter", "shutters", "gate", "tray",
-     "drawr", "dore"}
+     "lid", "lids", "cover", "flap", "flaps", "hatch", "panel", "shutter", "shutters", "gate", "tray", "compartment",
+     "casement", "glazing", "drawr", "dore"}
 )  # fmt: skip
 # words that are verbs as often as feature nouns: nouns only after one of these (or after another noun)
-_VERB_LIKE = frozenset({"switch", "toggle", "key", "crank", "trigger"})
+_VERB_LIKE = frozenset({"switch", "toggle", "key", "crank", "trigger", "latch", "wheel"})
 _DETERMINERS = frozenset({"the", "a", "an", "this", "that", "its", "your", "my", "each", "other", "power", "light",
                           "wall", "main", "red", "black", "white", "small", "little", "big", "large", "left", "right",
                           "top", "bottom", "middle", "upper", "lower", "first", "second", "third", "last"})  # fmt: skip

@@ -31,6 +31,10 @@ from dme.segmentation.scoring import kind_preference
         ("could you switch the hob on", None),
         ("toggle the power", None),
         ("turn on the faucet", None),
+        ("latch the drawer", "face"),  # "latch" the verb (a rewording of "shut")
+        ("lift the latch", "feature"),
+        ("pull out the compartment", "face"),  # words the training worlds lack (dme.data.paraphrase.UNSEEN)
+        ("spin the rotary", "feature"),
         ("", None),
     ],
 )
