@@ -11,6 +11,9 @@ otherwise ("open the top drawer", "slide the window closed"). So:
 * else any face noun → ``"face"``;
 * else (``"turn on the faucet"``, ``"switch off the burner"``) → ``None``: the words do not say.
 
+A token within a typo of a kind noun is read as that noun (:func:`dme.spelling.correct_tokens` against the two
+lists: "drawre" is a drawer, "knbo" a knob; an English word of the sentence encoder's dictionary stays itself).
+
 Verbs that are also feature nouns ("switch the hob on", "toggle it", "press the button") are read as nouns only
 after a determiner, a possessive or another noun ("the switch", "the door's switch", "light switch").
 
@@ -21,7 +24,11 @@ after a determiner, a possessive or another noun ("the switch", "the door's swit
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
+
+from dme.language import Vocabulary
+from dme.spelling import correct_tokens
 
 FEATURE_NOUNS = frozenset(
     {"handle", "handles", "knob", "knobs", "dial", "dials", "button", "buttons", "lever", "levers", "grip", "grips",
@@ -57,9 +64,14 @@ def _stem(token: str) -> str:
     return token[:-2] if token.endswith("'s") else token
 
 
+@functools.cache
+def _lexicon() -> Vocabulary:
+    return Vocabulary.build([sorted(FEATURE_NOUNS | FACE_NOUNS)])
+
+
 def part_kind(tokens: Sequence[str]) -> str | None:
     """``"feature"``, ``"face"`` or ``None`` for lower-case tokens (see the module docstring)."""
-    words = [_stem(t) for t in tokens]
+    words = correct_tokens([_stem(t) for t in tokens], _lexicon())
     if any(w in FEATURE_NOUNS and _is_noun(words, i) for i, w in enumerate(words)):
         return "feature"
     if any(w in FACE_NOUNS for w in words):

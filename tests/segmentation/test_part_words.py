@@ -35,6 +35,8 @@ from dme.segmentation.scoring import kind_preference
         ("lift the latch", "feature"),
         ("pull out the compartment", "face"),  # words the training worlds lack (dme.data.paraphrase.UNSEEN)
         ("spin the rotary", "feature"),
+        ("open the top drawre", "face"),  # typos of the kind nouns
+        ("turn the stove knbo off", "feature"),
         ("", None),
     ],
 )
