@@ -41,23 +41,19 @@ FACE_NOUNS = frozenset(
      "lid", "lids", "cover", "flap", "flaps", "hatch", "panel", "shutter", "shutters", "gate", "tray", "compartment",
      "casement", "glazing", "drawr", "dore"}
 )  # fmt: skip
-# words that are verbs as often as feature nouns: nouns only after one of these (or after another noun)
+# words that are verbs as often as feature nouns: nouns only after one of these (a determiner, an adjective, a noun
+# that names what kind: "the light switch") or after a possessive ("the door's switch")
 _VERB_LIKE = frozenset({"switch", "toggle", "key", "crank", "trigger", "latch", "wheel"})
 _DETERMINERS = frozenset({"the", "a", "an", "this", "that", "its", "your", "my", "each", "other", "power", "light",
                           "wall", "main", "red", "black", "white", "small", "little", "big", "large", "left", "right",
                           "top", "bottom", "middle", "upper", "lower", "first", "second", "third", "last"})  # fmt: skip
-PART_KINDS = ("face", "feature")
 
 
-def _is_noun(tokens: Sequence[str], i: int) -> bool:
-    t = tokens[i]
-    if t not in _VERB_LIKE:
+def _is_noun(words: Sequence[str], tokens: Sequence[str], i: int) -> bool:
+    """Whether ``words[i]`` (``tokens[i]`` without a possessive 's, typos corrected) is used as a noun."""
+    if words[i] not in _VERB_LIKE:
         return True
-    if i == 0:
-        return False
-    prev = tokens[i - 1]
-    # "turn on the light switch": after a determiner, an adjective or a possessive
-    return prev in _DETERMINERS or prev.endswith("'s")
+    return i > 0 and (words[i - 1] in _DETERMINERS or tokens[i - 1].endswith("'s"))
 
 
 def _stem(token: str) -> str:
@@ -72,7 +68,7 @@ def _lexicon() -> Vocabulary:
 def part_kind(tokens: Sequence[str]) -> str | None:
     """``"feature"``, ``"face"`` or ``None`` for lower-case tokens (see the module docstring)."""
     words = correct_tokens([_stem(t) for t in tokens], _lexicon())
-    if any(w in FEATURE_NOUNS and _is_noun(words, i) for i, w in enumerate(words)):
+    if any(w in FEATURE_NOUNS and _is_noun(words, tokens, i) for i, w in enumerate(words)):
         return "feature"
     if any(w in FACE_NOUNS for w in words):
         return "face"

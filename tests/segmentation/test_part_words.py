@@ -27,6 +27,7 @@ from dme.segmentation.scoring import kind_preference
         ("twist the dial to light the stove", "feature"),
         ("press the red button", "feature"),
         ("flip the light switch", "feature"),
+        ("flip the door's switch", "feature"),  # after a possessive
         ("switch off the burner", None),  # "switch" is the verb here
         ("could you switch the hob on", None),
         ("toggle the power", None),
