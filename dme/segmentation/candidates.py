@@ -299,8 +299,7 @@ def remove_dominant_planes(
         return keep
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     rng = np.random.default_rng(config.seed)
-    r2 = np.sum((np.asarray(points, np.float64) - origin) ** 2, axis=1)
-    band = np.maximum(config.plane_distance, config.plane_noise_k * config.plane_noise_1m * r2)  # per point
+    band = np.maximum(config.plane_distance, config.plane_noise_k * depth_noise(points, origin, config))  # per point
     searchable = np.ones(len(points), bool)
     removed = 0
     for _ in range(config.max_planes + 2):  # up to two non-background planes may come first
@@ -460,9 +459,14 @@ def _noise_patch(kpts: np.ndarray, item: _Item, origin: np.ndarray, cfg: Segment
     if surface is None:
         return False
     p = kpts[v]
-    r2 = float(np.sum((p.mean(axis=0) - origin) ** 2))
     height = float(np.median((p - surface) @ n))
-    return height < cfg.patch_noise_k * cfg.plane_noise_1m * r2
+    return height < cfg.patch_noise_k * float(depth_noise(p.mean(axis=0, keepdims=True), origin, cfg)[0])
+
+
+def depth_noise(points: np.ndarray, origin: np.ndarray, cfg: SegmentationConfig) -> np.ndarray:
+    """(n,) depth-noise σ (m) at each point: ``plane_noise_1m`` · r², r its range from the sensor ``origin``."""
+    r2 = np.sum((np.asarray(points, np.float64) - np.asarray(origin, np.float64)) ** 2, axis=1)
+    return cfg.plane_noise_1m * r2
 
 
 def _euclidean_clusters(kpts: np.ndarray, sel: np.ndarray, eps: float, cfg: SegmentationConfig) -> list[np.ndarray]:
