@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse_grids
 from dme.segmentation.scenes import SceneSegmentation, segment_scene
-from dme.segmentation.scoring import choose_parts_for_manual, rank_candidates
+from dme.segmentation.scoring import choose_parts_for_manual, rank_candidates, score_candidates, step_probabilities
 from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.toy import toy_scene
 
@@ -58,6 +59,24 @@ def test_manual_gets_one_part_per_step(train_and_test) -> None:
         )
         assert test.iou[chosen[0][0], 1] >= 0.5 and test.iou[chosen[1][0], 0] >= 0.5
         assert all(0.0 < p <= 1.0 for _, p in chosen)
+
+
+def test_kind_term_grids_only_the_named_kind_and_scores_as_with_every_grid(train_and_test) -> None:
+    """With kind_weight 1 the candidates of the other kind score 0 whatever their grid, so step_probabilities
+    grids only the named kind's: the probabilities equal those from every candidate's grid."""
+    train, test = train_and_test
+    db = _database(train)
+    scene = test.scene
+    # the toy scene has no panels: mark every other candidate as one
+    cands = [replace(c, panel=bool(i % 2)) for i, c in enumerate(test.candidates)]
+    grids = candidate_grids(cands)
+    for text in ("pull the door handle", "open the door", "pull the lever down", "push it"):
+        tokens = tokenize(text)
+        got = step_probabilities(scene.points, cands, [tokens], db, scene.sensor_origin)[0]
+        s = np.maximum(score_candidates(scene.points, cands, tokens, db, scene.sensor_origin, grids=grids).score, 0)
+        np.testing.assert_allclose(got, s / s.sum(), rtol=1e-6, atol=1e-12)
+    handle = step_probabilities(scene.points, cands, [tokenize("pull the door handle")], db, scene.sensor_origin)[0]
+    assert np.all(handle[1::2] == 0) and handle[0::2].sum() == pytest.approx(1.0)
 
 
 def test_pointed_point_separates_identical_parts() -> None:
