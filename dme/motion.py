@@ -12,7 +12,9 @@ How (all in the part frame: z = the part's outward normal, ``up`` = the scene's 
 2. turn: the tool rotates by at least ``TURN_DEG`` over the phase about an axis within 45° of the normal; the
    sign of the rotation about +z, seen facing the part (from outside, looking along −z), gives cw (negative)
    or ccw (positive);
-3. press: the phase is shorter than ``MIN_MOVE`` (the fingers went in along their axis and came back out);
+3. press: the phase is shorter than ``MIN_MOVE`` (the fingers went in along their axis and came back out); a
+   press-like stroke whose bottom lies more than ``PUSH_DEPTH`` inside the part's mounting plane (z < 0 in the
+   part frame) moved the part in with it — a drawer or a door pushed shut — and is a push;
 4. otherwise the displacement from the phase's start to where it first gets half its largest excursion (a pull
    held and let back counts; an arc counts by its first half), split into the normal, world-up and sideways
    components, decides: along the normal → pull (out) or push (in); along world up → lift or push_down;
@@ -38,6 +40,8 @@ OPEN = 0
 TURN_DEG = 30.0  # tool rotation about the normal that makes a turn
 TURN_AXIS_COS = float(np.cos(np.radians(45.0)))
 MIN_MOVE = 0.01  # m: a contact phase shorter than this is a press
+PUSH_DEPTH = 0.05  # m: a press stroke reaching deeper than this behind the mounting plane is a push (a button
+# travels millimetres to a couple of centimetres; a drawer pushed shut goes in by as far as it was open)
 PRESS_BAND = 0.01  # m: the bottom of a press stroke
 PRESS_SPREAD = 0.01  # m: how far a press moves in the face's plane at the bottom of its stroke
 TINY = 0.002  # m: a move this short is neither approach nor manipulation
@@ -126,8 +130,9 @@ def contact_phase(traj: Trajectory) -> tuple[int, int]:
     return start, end
 
 
-def _pressed(traj: Trajectory) -> bool:
-    """In along the normal and back out without a grasp: closed from the start, and the waypoints within
+def _pressed(traj: Trajectory) -> float | None:
+    """The bottom (part-frame z) of the stroke when the trajectory goes in along the normal and back out without a
+    grasp, else None: closed from the start, and the waypoints within
     ``PRESS_BAND`` of the deepest one (the bottom of the stroke) stay within ``PRESS_SPREAD`` of it in the face's
     plane, the path comes down into them along the normal, the tool has not turned on the way, and the path goes up
     again (or lets go); robust to the pose noise
@@ -135,19 +140,20 @@ def _pressed(traj: Trajectory) -> bool:
     g = np.asarray(traj.gripper)
     engaged = g != OPEN
     if not engaged[0]:
-        return False
+        return None
     end = int(np.argmin(engaged)) - 1 if not engaged.all() else len(g) - 1  # the first engaged run: 0..end
     P = traj.positions[: end + 1]
     z = P[:, 2]
     j = int(np.argmin(z))
     band = np.nonzero(z <= z[j] + PRESS_BAND)[0]
     if band[0] == 0 or (band[-1] == len(z) - 1 and end == len(g) - 1):
-        return False  # starts or ends at the bottom: no way in or no way back out
+        return None  # starts or ends at the bottom: no way in or no way back out
     spread = float(np.max(np.linalg.norm(P[band, :2] - P[j, :2], axis=1)))
     into = P[band[0]] - P[band[0] - 1]  # the stroke reaches the bottom along the normal, not sideways (an arc)
     R = Rotation.from_quat(traj.orientations[: band[-1] + 1])
     turned = float(np.degrees((R * R[0].inv()).magnitude().max()))  # a lever pushed down rotates, a button not
-    return spread < PRESS_SPREAD and -into[2] >= float(np.linalg.norm(into[:2])) and turned < TURN_DEG
+    pressed = spread < PRESS_SPREAD and -into[2] >= float(np.linalg.norm(into[:2])) and turned < TURN_DEG
+    return float(z[j]) if pressed else None
 
 
 def motion_kind(
@@ -163,8 +169,9 @@ def motion_kind(
         raise ValueError(f"motion_kind: up must be a non-zero 3-vector, got {up!r}")
     traj = transform_inverse(trajectory, T)
     u = _unit(T[:3, :3].T @ u_scene)  # world up in the part frame
-    if _pressed(traj):
-        return "press"
+    bottom = _pressed(traj)
+    if bottom is not None:
+        return "push" if bottom < -PUSH_DEPTH else "press"
     i0, i1 = contact_phase(traj)
     R = Rotation.from_quat(traj.orientations[i0 : i1 + 1])
     rots = (R * R[0].inv()).as_rotvec()  # rotation since the phase started, part frame

@@ -87,6 +87,30 @@ def test_noisy_press_is_a_press_and_a_noisy_slide_is_not() -> None:
         assert motion_kind(transform(_traj([1] * len(z), slid.tolist(), rots), T), T) != "press"
 
 
+def test_a_press_that_goes_deep_is_a_push() -> None:
+    """The same in-and-out stroke: a button's bottom is millimetres inside the mounting plane, a drawer pushed shut
+    goes in by as far as it was open (PUSH_DEPTH between)."""
+    T = _front_face(10.0)
+    for bottom, kind in ((0.0, "press"), (-0.02, "press"), (-0.08, "push"), (-0.2, "push")):
+        z = [0.15, bottom + 0.03, bottom, bottom + 0.03, 0.12]
+        t = _traj([1] * 5, [[0, 0, v] for v in z])
+        assert motion_kind(transform(t, T), T) == kind, bottom
+
+
+def test_household_experts_pushing_shut_are_pushes() -> None:
+    """The household world's experts closing drawers and doors (held, pushed in, let go) get push."""
+    ds = generate(SyntheticConfig(n_objects=30, points_per_scene=300, world="household"))
+    pairs = {p.pair_id: p for p in ds.pairs}
+    kinds = [
+        motion_kind(transform(normalize_length(interpolate(d.trajectory)), pairs[d.pair_id].part.frame),
+                    pairs[d.pair_id].part.frame)
+        for d in ds.demos
+        if d.expert and pairs[d.pair_id].motion in ("drawer_push_closed", "door_push_closed")
+    ]  # fmt: skip
+    assert len(kinds) >= 10
+    assert np.mean([k == "push" for k in kinds]) >= 0.7, kinds
+
+
 def test_horizontal_face_normal_is_up() -> None:
     T = np.eye(4)
     T[:3, 3] = [0.1, 0.2, 0.9]  # a top face: z = world up
