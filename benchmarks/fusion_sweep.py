@@ -1,13 +1,17 @@
-"""Language fusion of the scene path's retrieval, swept over weights and languages on a scene-benchmark split.
+"""Language fusion of the scene path's retrieval, swept over weights, languages and motion-intent weights on a
+scene-benchmark split.
 
     python benchmarks/fusion_sweep.py --split val --out runs/fusion-sweep        # ~2 min on the 2-core box
     python benchmarks/fusion_sweep.py --split val --reword synonym --out runs/fusion-sweep-synonym
+    python benchmarks/fusion_sweep.py --split val --motion-intents 0,1,2,4 --out runs/fusion-sweep-intent
 
 Each scene is segmented and ranked once (the choice does not depend on the fusion); per instruction the chosen
 part's DME similarities over the whole library are fused with the language similarity to every library
 instruction (:func:`index_builder.language_fusion.fuse_retrieved`) at each weight, and the top trajectory is scored
 for reach and motion fit exactly as ``dme evaluate-scenes --lang-fusion W --fusion-language L`` scores it (the
-same functions). Prints a table, writes ``sweep.json`` and ``sweep.png`` (reach and motion fit against the weight).
+same functions); ``--motion-intents`` adds the motion-intent term at each of those weights
+(:mod:`index_builder.motion_intent`, ``dme evaluate-scenes --motion-intent V``). Prints a table, writes
+``sweep.json`` and ``sweep.png`` (reach and motion fit against the weight, a panel per motion-intent weight).
 ``--reword KIND`` rewords every instruction first (:func:`dme.data.paraphrase.reword`, seed ``--reword-seed``; the
 ranking sees the reworded text too, so its accuracy may change). Choose on ``--split val``; the test split is for
 reporting the chosen setting.
@@ -16,6 +20,7 @@ reporting the chosen setting.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from pathlib import Path
@@ -44,9 +49,13 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2, help="segmentation threads")
     ap.add_argument("--reword", choices=KINDS, default=None, help="reword every instruction this way first")
     ap.add_argument("--reword-seed", type=int, default=0)
+    ap.add_argument("--weights", default=",".join(f"{w:g}" for w in WEIGHTS), help="fusion weights, comma-separated")
+    ap.add_argument("--motion-intents", default="0", help="motion-intent weights, comma-separated (default 0)")
     ap.add_argument("--out", default="runs/fusion-sweep")
     args = ap.parse_args()
     languages = [x for x in args.languages.split(",") if x]
+    weights = [float(x) for x in args.weights.split(",") if x]
+    intents = [float(x) for x in args.motion_intents.split(",") if x]
     art = scene_path.load_scene_artifact(args.artifact)
     lib = art.library
     scenes = load_scene_set(args.scenes, None if args.split == "all" else args.split)
@@ -85,27 +94,28 @@ def main() -> None:
         return outcome[(k, row)]
 
     rows = []
-    for lang in languages:
-        for w in WEIGHTS:
-            reach = motion = 0
-            picked = set()
-            for k, (_, text, scores, ids, *_rest) in enumerate(steps):
-                _, top = fuse_retrieved(art, scores, ids, text, w, lang)
-                row = lib.row_of[int(top[0])]
-                picked.add(row)
-                r, m = score(k, row)
-                reach, motion = reach + r, motion + m
-            rows.append(
-                {
-                    "language": lang,
-                    "weight": w,
-                    "reach": 100 * reach / n_all,
-                    "motion_fit": 100 * motion / n_all,
-                    "distinct_trajectories": len(picked),
-                }
-            )
-            print(f"{lang:6s} w={w:<5g} reach {rows[-1]['reach']:5.1f} %  motion fit {rows[-1]['motion_fit']:5.1f} %"
-                  f"  distinct {len(picked)}", flush=True)  # fmt: skip
+    for lang, v, w in itertools.product(languages, intents, weights):
+        reach = motion = 0
+        picked = set()
+        for k, (_, text, scores, ids, *_rest) in enumerate(steps):
+            _, top = fuse_retrieved(art, scores, ids, text, w, lang, v)
+            row = lib.row_of[int(top[0])]
+            picked.add(row)
+            r, m = score(k, row)
+            reach, motion = reach + r, motion + m
+        rows.append(
+            {
+                "language": lang,
+                "weight": w,
+                "motion_intent": v,
+                "reach": 100 * reach / n_all,
+                "motion_fit": 100 * motion / n_all,
+                "distinct_trajectories": len(picked),
+            }
+        )
+        r = rows[-1]
+        print(f"{lang:6s} w={w:<5g} intent={v:<4g} reach {r['reach']:5.1f} %  motion fit {r['motion_fit']:5.1f} %"
+              f"  distinct {len(picked)}", flush=True)  # fmt: skip
     ranking = 100 * sum(st[6] for st in steps) / n_all
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -113,28 +123,32 @@ def main() -> None:
            "instructions": n_all, "ranking_accuracy": ranking, "rows": rows}  # fmt: skip
     (out / "sweep.json").write_text(json.dumps(doc, indent=1))
     what = f"{args.split} split" + (f", reworded ({args.reword})" if args.reword else "")
-    plot(rows, languages, out / "sweep.png", f"{what}, {n_all} instructions (ranking {ranking:.1f} %)")
+    plot(rows, languages, weights, out / "sweep.png", f"{what}, {n_all} instructions (ranking {ranking:.1f} %)")
     print(f"ranking accuracy {ranking:.1f} % (the same for every row); wrote {out / 'sweep.json'}, {out / 'sweep.png'}")
 
 
-def plot(rows: list[dict], languages: list[str], path: Path, title: str) -> None:
+def plot(rows: list[dict], languages: list[str], weights: list[float], path: Path, title: str) -> None:
+    """One panel per motion-intent weight: reach and motion fit against the fusion weight, a line per language."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    x = np.arange(len(WEIGHTS))
-    for lang, color in zip(languages, ("tab:blue", "tab:orange", "tab:green"), strict=False):
-        r = [row for row in rows if row["language"] == lang]
-        ax.plot(x, [row["reach"] for row in r], "-o", c=color, label=f"reach, {lang}")
-        ax.plot(x, [row["motion_fit"] for row in r], "--s", c=color, label=f"motion fit, {lang}")
-    ax.set_xticks(x, [f"{w:g}" for w in WEIGHTS])
-    ax.set_xlabel("language-fusion weight")
-    ax.set_ylabel("% of instructions")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    intents = sorted({row["motion_intent"] for row in rows})
+    fig, axes = plt.subplots(1, len(intents), figsize=(6 * len(intents), 4), squeeze=False, sharey=True)
+    x = np.arange(len(weights))
+    for ax, v in zip(axes[0], intents, strict=True):
+        for lang, color in zip(languages, ("tab:blue", "tab:orange", "tab:green"), strict=False):
+            r = [row for row in rows if row["language"] == lang and row["motion_intent"] == v]
+            ax.plot(x, [row["reach"] for row in r], "-o", c=color, label=f"reach, {lang}")
+            ax.plot(x, [row["motion_fit"] for row in r], "--s", c=color, label=f"motion fit, {lang}")
+        ax.set_xticks(x, [f"{w:g}" for w in weights])
+        ax.set_xlabel("language-fusion weight")
+        ax.set_title(f"motion intent {v:g}", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("% of instructions")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -85,11 +85,17 @@ def _ms(t0: float) -> float:
 
 
 def evaluate_scene(
-    artifact: Artifact, scene: LabelledScene, threads: int = 1, lang_fusion: float = 0.0, fusion_language: str = "bow"
+    artifact: Artifact,
+    scene: LabelledScene,
+    threads: int = 1,
+    lang_fusion: float = 0.0,
+    fusion_language: str = "bow",
+    motion_intent: float = 0.0,
 ) -> tuple[dict[str, Any], dict[int, np.ndarray]]:
     """The scene path on one labelled scene: its record with one entry per instruction (see the module
     docstring), and the point indices of the chosen candidates (for :func:`scene_png`); ``lang_fusion``,
-    ``fusion_language``: the retrieval's language fusion (:mod:`index_builder.language_fusion`, 0 = off)."""
+    ``fusion_language``, ``motion_intent``: the retrieval's language fusion and motion-intent term
+    (:mod:`index_builder.language_fusion`, :mod:`index_builder.motion_intent`; 0 = off)."""
     points, origin = scene.points, np.asarray(scene.sensor_origin, np.float64)
     t_all = time.perf_counter()
     t0 = time.perf_counter()
@@ -129,7 +135,7 @@ def evaluate_scene(
             t0 = time.perf_counter()
             part_pts, others, origin_part = scene_path.part_frame_inputs(cand, points, origin)
             scores, ids = scene_path.retrieve_numpy(
-                artifact, part_pts, ins.text, 1, others, origin_part, lang_fusion, fusion_language
+                artifact, part_pts, ins.text, 1, others, origin_part, lang_fusion, fusion_language, motion_intent
             )
             retrieval_ms += _ms(t0)
             row = lib.row_of[int(ids[0])]
@@ -251,11 +257,12 @@ def evaluate_scene_set(
     png_dir: Path | None = None,
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
+    motion_intent: float = 0.0,
 ) -> dict[str, Any]:
     """Evaluate every scene (a PNG per scene in ``png_dir`` when given); ``on_scene(i, n, record)`` after each."""
     records = []
     for i, scene in enumerate(scenes):
-        rec, chosen = evaluate_scene(artifact, scene, threads, lang_fusion, fusion_language)
+        rec, chosen = evaluate_scene(artifact, scene, threads, lang_fusion, fusion_language, motion_intent)
         if png_dir is not None:
             scene_png(scene, rec, chosen, png_dir / f"{scene.id}.png")
         records.append(rec)
@@ -263,7 +270,11 @@ def evaluate_scene_set(
             on_scene(i, len(scenes), rec)
     return {
         "artifact": {"path": str(artifact.path), "version": artifact.version},
-        "retrieval": {"lang_fusion": float(lang_fusion), "fusion_language": fusion_language},
+        "retrieval": {
+            "lang_fusion": float(lang_fusion),
+            "fusion_language": fusion_language,
+            "motion_intent": float(motion_intent),
+        },
         "thresholds": {"iou": IOU_OK, "reach_m": REACH_M},
         "summary": summarise(records),
         "scenes": records,
@@ -415,6 +426,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fusion-language", choices=FUSION_LANGUAGES, default="bow", help="--lang-fusion's similarity (default bow)"
     )
+    p.add_argument(
+        "--motion-intent", type=float, default=0.0,
+        help="retrieval: add this weight times log P(the trajectory's motion kind | the instruction), learned from "
+        "the library (index_builder.motion_intent; default 0 = off, as DME_MOTION_INTENT)",
+    )  # fmt: skip
     p.add_argument("--model-loader", default=None, help="module:function loading the checkpoint (tests)")
     p.add_argument(
         "--merge",
@@ -460,6 +476,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise SystemExit(f"--limit must be at least 1, got {args.limit}")
     if not args.lang_fusion >= 0:
         raise SystemExit(f"--lang-fusion must be a weight >= 0, got {args.lang_fusion}")
+    if not args.motion_intent >= 0:
+        raise SystemExit(f"--motion-intent must be a weight >= 0, got {args.motion_intent}")
     scenes = load_scene_set(args.scenes, None if args.split == "all" else args.split)
     if args.objects:
         wanted = {o.strip() for o in args.objects.split(",") if o.strip()}
@@ -482,6 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         png_dir=None if args.no_png else out,
         lang_fusion=args.lang_fusion,
         fusion_language=args.fusion_language,
+        motion_intent=args.motion_intent,
     )
     report["scene_set"] = {"path": str(args.scenes), "split": args.split, "objects": args.objects, "limit": args.limit}
     paths = write_outputs(report, out)

@@ -134,20 +134,21 @@ def retrieve_numpy(
     sensor_origin: np.ndarray | None = None,
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
+    motion_intent: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(scores, ids) of the top :func:`search_k` library trajectories for one part, unbatched (the service's
     micro-batcher runs the same ``embed_pairs`` + ``Artifact.search`` on a batch of these inputs); with
-    ``lang_fusion`` > 0 the library (up to :func:`~index_builder.language_fusion.fusion_k` of it) is searched and
-    re-scored by
-    :func:`index_builder.language_fusion.fuse_retrieved` (the fused scores come back)."""
+    ``lang_fusion`` or ``motion_intent`` > 0 the library (up to :func:`~index_builder.language_fusion.fusion_k` of
+    it) is searched and re-scored by :func:`index_builder.language_fusion.fuse_retrieved` (the fused scores come
+    back)."""
     pc, bow = part_inputs(artifact.model, part_points, tokenize(instruction), scene_points, sensor_origin)
     q = np.ascontiguousarray(artifact.model.embed_pairs(pc[None], bow[None]), np.float32)
-    if lang_fusion <= 0:
+    if lang_fusion <= 0 and motion_intent <= 0:
         scores, ids = artifact.search(q, search_k(artifact, k))
         return scores[0], ids[0]
     from index_builder.language_fusion import fuse_retrieved, fusion_k
 
     scores, ids = artifact.search(q, max(search_k(artifact, k), fusion_k(artifact)))
-    fused, fids = fuse_retrieved(artifact, scores[0], ids[0], instruction, lang_fusion, fusion_language)
+    fused, fids = fuse_retrieved(artifact, scores[0], ids[0], instruction, lang_fusion, fusion_language, motion_intent)
     n = search_k(artifact, k)
     return fused[:n], fids[:n]

@@ -15,7 +15,8 @@ library pair most similar by bag-of-words cosine of the instruction plus 10³-gr
 pair's stored library part, :mod:`dme.evaluation.baselines`' ``lang-grid-nn`` on the artifact's library; the
 medoid by DTW-MT of that pair's demos) and ``lang-grid-nn+icp`` (its frame refined like dme+icp). ``--icp-*``
 set the ICP (:class:`dme.geometry.registration.RegistrationConfig`); ``--lang-fusion``/``--fusion-language`` the
-dme rows' retrieval (:mod:`index_builder.language_fusion`, as the service's ``DME_LANG_FUSION``). Writes
+dme rows' retrieval (:mod:`index_builder.language_fusion`, as the service's ``DME_LANG_FUSION``), ``--motion-intent``
+its motion-intent term (:mod:`index_builder.motion_intent`, as ``DME_MOTION_INTENT``). Writes
 ``report.json``, ``table.md`` and roll-out PNGs (:func:`dme.sim.evaluate.write_outputs`).
 """
 
@@ -72,10 +73,11 @@ class ArtifactPlanners:
         icp: RegistrationConfig | None = None,
         lang_fusion: float = 0.0,
         fusion_language: str = "bow",
+        motion_intent: float = 0.0,
     ) -> None:
         self.artifact = artifact
         self.icp = icp or RegistrationConfig()
-        self.lang_fusion, self.fusion_language = lang_fusion, fusion_language
+        self.lang_fusion, self.fusion_language, self.motion_intent = lang_fusion, fusion_language, motion_intent
         self._choice: dict[str, tuple[Any, float, float]] = {}
         self._retrieval: dict[str, tuple[int, float]] = {}
 
@@ -98,8 +100,9 @@ class ArtifactPlanners:
             origin = np.asarray(view.sensor_origin, np.float64)
             part_pts, others, origin_part = scene_path.part_frame_inputs(cand, view.points, origin)
             scores, ids = scene_path.retrieve_numpy(
-                self.artifact, part_pts, ep.text, 1, others, origin_part, self.lang_fusion, self.fusion_language
-            )
+                self.artifact, part_pts, ep.text, 1, others, origin_part, self.lang_fusion, self.fusion_language,
+                self.motion_intent,
+            )  # fmt: skip
             self._retrieval = {ep.id: (self.artifact.library.row_of[int(ids[0])], float(scores[0]))}
         return self._retrieval[ep.id]
 
@@ -207,6 +210,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--lang-fusion", type=float, default=0.0, help="dme rows: language-fusion weight (0 = off)")
     p.add_argument("--fusion-language", choices=FUSION_LANGUAGES, default="bow", help="dme rows: its similarity")
+    p.add_argument(
+        "--motion-intent", type=float, default=0.0,
+        help="dme rows: motion-intent weight (index_builder.motion_intent; 0 = off)",
+    )  # fmt: skip
     add_run_arguments(p, ROWS)
     return p
 
@@ -226,13 +233,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     if uses_artifact:
         if not args.lang_fusion >= 0:
             raise SystemExit(f"--lang-fusion must be a weight >= 0, got {args.lang_fusion}")
+        if not args.motion_intent >= 0:
+            raise SystemExit(f"--motion-intent must be a weight >= 0, got {args.motion_intent}")
         artifact = scene_path.load_scene_artifact(args.artifact, args.model_loader)
-        ap = ArtifactPlanners(artifact, icp, args.lang_fusion, args.fusion_language)
+        ap = ArtifactPlanners(artifact, icp, args.lang_fusion, args.fusion_language, args.motion_intent)
         planners.update({"dme": ap.dme, "dme+icp": ap.dme_icp, "blind": ap.blind})
         planners.update({"lang-grid-nn": ap.lang_grid_nn, "lang-grid-nn+icp": ap.lang_grid_nn_icp})
     meta: dict[str, Any] = {"artifact": args.artifact if uses_artifact else None}
     if uses_artifact:
-        meta["retrieval"] = {"lang_fusion": args.lang_fusion, "fusion_language": args.fusion_language}
+        meta["retrieval"] = {
+            "lang_fusion": args.lang_fusion,
+            "fusion_language": args.fusion_language,
+            "motion_intent": args.motion_intent,
+        }
     if {"dme+icp", "lang-grid-nn+icp"} & set(names):
         meta["icp"] = asdict(icp)
     return run_and_report(args, default_builder(), objects, planners, names, meta)

@@ -32,6 +32,7 @@
 | ``DME_REFINE`` | ``none`` | scene route: pose refinement a request gets unless it asks (``none`` or ``icp``) |
 | ``DME_LANG_FUSION`` | 0 | language-fusion weight of a request that does not ask (index_builder.language_fusion) |
 | ``DME_FUSION_LANGUAGE`` | ``bow`` | its instruction similarity: ``bow``, ``minilm`` (the encoder) or ``both`` |
+| ``DME_MOTION_INTENT`` | 0 | weight of the retrieval's motion-intent term, all requests (index_builder.motion_intent) |
 | ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
@@ -57,6 +58,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from dme.evaluation.decoding import DEFAULT_MBR_TEMPERATURE
 from dme.evaluation.fusion import MAX_LANG_FUSION
+from index_builder.motion_intent import MAX_MOTION_INTENT
 
 
 class Settings(BaseSettings):
@@ -95,6 +97,7 @@ class Settings(BaseSettings):
     refine: Literal["none", "icp"] = "none"  # scene route default (service.execution, index_builder.scene_path)
     lang_fusion: float = Field(0.0, ge=0.0, le=MAX_LANG_FUSION)  # default weight (index_builder.language_fusion)
     fusion_language: Literal["bow", "minilm", "both"] = "bow"
+    motion_intent: float = Field(0.0, ge=0.0, le=MAX_MOTION_INTENT)  # index_builder.motion_intent
     api_key: SecretStr | None = None
     admin_api_key: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)

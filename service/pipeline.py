@@ -149,12 +149,13 @@ def trajectory_hits(
     return out
 
 
-def search_k(artifact: Artifact, k: int, decode: str, lang_fusion: float = 0.0) -> int:
+def search_k(artifact: Artifact, k: int, decode: str, lang_fusion: float = 0.0, motion_intent: float = 0.0) -> int:
     """How many to retrieve: ``k`` (argmax), the whole library (mbr weighs every trajectory), or what language
-    fusion re-scores (:func:`index_builder.language_fusion.fusion_k`: the library up to 4,096)."""
+    fusion and the motion-intent term re-score (:func:`index_builder.language_fusion.fusion_k`: the library up to
+    4,096)."""
     if decode == "mbr":
         return len(artifact.library)
-    if lang_fusion > 0:
+    if lang_fusion > 0 or motion_intent > 0:
         from index_builder.language_fusion import fusion_k
 
         return max(k, fusion_k(artifact))
@@ -170,16 +171,18 @@ async def fused(
     fusion_language: str,
     executor: Executor,
     timer: Timer,
+    motion_intent: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The retrieval re-scored by language fusion (:mod:`index_builder.language_fusion`; on ``executor``: the
-    sentence encoder may run), or as it is with weight 0."""
-    if lang_fusion <= 0:
+    """The retrieval re-scored by language fusion and the motion-intent term (:mod:`index_builder.language_fusion`,
+    :mod:`index_builder.motion_intent`; on ``executor``: the sentence encoder may run), or as it is with both
+    weights 0."""
+    if lang_fusion <= 0 and motion_intent <= 0:
         return scores, ids
     from index_builder.language_fusion import fuse_retrieved
 
     loop = asyncio.get_running_loop()
     out = await loop.run_in_executor(
-        executor, fuse_retrieved, artifact, scores, ids, instruction, lang_fusion, fusion_language
+        executor, fuse_retrieved, artifact, scores, ids, instruction, lang_fusion, fusion_language, motion_intent
     )
     timer.lap("fusion")
     return out
@@ -267,14 +270,17 @@ async def infer_part(
     mbr_temperature: float = DEFAULT_MBR_TEMPERATURE,
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
+    motion_intent: float = 0.0,
 ) -> dict[str, Any]:
     T = np.eye(4) if frame is None else frame
     check_decode(artifact, decode)
     scores, ids = await retrieve(
-        artifact, batcher, executor, points, instruction, search_k(artifact, k, decode, lang_fusion), timer,
-        inline_max_points=inline_max_points,
+        artifact, batcher, executor, points, instruction, search_k(artifact, k, decode, lang_fusion, motion_intent),
+        timer, inline_max_points=inline_max_points,
     )  # fmt: skip
-    scores, ids = await fused(artifact, scores, ids, instruction, lang_fusion, fusion_language, executor, timer)
+    scores, ids = await fused(
+        artifact, scores, ids, instruction, lang_fusion, fusion_language, executor, timer, motion_intent
+    )
     doc = {
         "instruction": instruction,
         "trajectories": await decoded_hits(artifact, scores, ids, k, T, speed, decode, mbr_temperature, executor),
@@ -284,6 +290,7 @@ async def infer_part(
         "decode": decode,
         "lang_fusion": lang_fusion,
         "fusion_language": fusion_language,
+        "motion_intent": motion_intent,
         "artifact_version": artifact.version,
     }
     timer.lap("respond")
@@ -345,13 +352,14 @@ async def infer_scene(
     segmentation_threads: int = 1,
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
+    motion_intent: float = 0.0,
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
     ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores);
     ``segmentation_threads``: the threads of one request's segmentation and ranking (``DME_SEGMENTATION_THREADS``).
     ``refine``: pose refinement of each hit's frame, and its executor fields (:mod:`service.execution`);
-    ``lang_fusion``, ``fusion_language``: the retrieval's language fusion (:func:`fused`)."""
+    ``lang_fusion``, ``fusion_language``, ``motion_intent``: the retrieval's re-scoring (:func:`fused`)."""
     from service import execution, segmenter
 
     loop = asyncio.get_running_loop()
@@ -386,11 +394,11 @@ async def infer_scene(
         step_timer = Timer()
         part_pts, scene_pts_part, origin_part = segmenter.part_frame_inputs(cand, points, origin)
         scores, ids = await retrieve(
-            artifact, batcher, executor, part_pts, instruction, search_k(artifact, k, decode, lang_fusion),
-            step_timer, scene_pts_part, origin_part,
+            artifact, batcher, executor, part_pts, instruction,
+            search_k(artifact, k, decode, lang_fusion, motion_intent), step_timer, scene_pts_part, origin_part,
         )  # fmt: skip
         scores, ids = await fused(
-            artifact, scores, ids, instruction, lang_fusion, fusion_language, executor, step_timer
+            artifact, scores, ids, instruction, lang_fusion, fusion_language, executor, step_timer, motion_intent
         )  # fmt: skip
         timer.add(step_timer)
         frame_out = sensor.frame_out(cand.frame)
@@ -418,6 +426,7 @@ async def infer_scene(
         "refine": refine,
         "lang_fusion": lang_fusion,
         "fusion_language": fusion_language,
+        "motion_intent": motion_intent,
         "artifact_version": artifact.version,
         "timings_ms": timer.total(),
     }
@@ -443,6 +452,7 @@ class Pipeline:
     default_decode: str = "argmax"
     default_lang_fusion: float = 0.0
     fusion_language: str = "bow"
+    motion_intent: float = 0.0  # DME_MOTION_INTENT: every request (index_builder.motion_intent)
 
     def lang_fusion(self, req: CloudRequest) -> float:
         """The request's language-fusion weight, or the server's default."""
@@ -455,7 +465,7 @@ class Pipeline:
             inline_max_points=self.inline_max_points, speed=self.speed, frame_id=req.frame_id,
             decode=req.decode or self.default_decode,
             mbr_temperature=self.mbr_temperature,
-            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
+            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language, motion_intent=self.motion_intent,
         )  # fmt: skip
 
     async def scene(self, req: CloudRequest, timer: Timer, alternatives: int = 0) -> dict[str, Any]:
@@ -465,5 +475,5 @@ class Pipeline:
             req.sensor_origin, timer, sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
             req.rows, self.speed, req.decode or self.default_decode, self.mbr_temperature, alternatives,
             refine=req.refine or self.default_refine, segmentation_threads=self.segmentation_threads,
-            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
+            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language, motion_intent=self.motion_intent,
         )  # fmt: skip

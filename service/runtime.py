@@ -68,8 +68,8 @@ class Runtime:
         s = self.settings
         self.speed = SpeedModel(s.waypoint_speed_m_s, s.waypoint_angular_speed_rad_s, s.gripper_change_s)
         self.grids_warm = False  # the grid kernels compiled / loaded from numba's cache (see start)
-        fusion = self.settings.fusion_language if self.settings.lang_fusion > 0 else None
-        self.holder = ArtifactHolder(self.model_loader, self.settings.embed_precision, self.settings.decode, fusion)
+        fusion = s.fusion_language if s.lang_fusion > 0 else None
+        self.holder = ArtifactHolder(self.model_loader, s.embed_precision, s.decode, fusion, s.motion_intent > 0)
         self.holder.on_swap = self._on_swap
         # several workers: the artifact published by a reload on any of them (service.reload_sync)
         shared = reload_sync.state_dir()
@@ -162,6 +162,7 @@ class Runtime:
         return Pipeline(
             artifact, self.batcher, self.cpu_executor, self.cpu_executor, self.speed, self.inline_part_points(),
             s.mbr_temperature, s.open3d_threads(), s.refine, s.decode, s.lang_fusion, s.fusion_language,
+            s.motion_intent,
         )  # fmt: skip
 
     def inline_part_points(self) -> int:

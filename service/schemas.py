@@ -62,6 +62,7 @@ class PartInferenceOut(BaseModel):
     decode: str = "argmax"
     lang_fusion: float = 0.0  # the language-fusion weight used (0: the embedding's similarity alone)
     fusion_language: str = "bow"
+    motion_intent: float = 0.0  # the motion-intent weight used (index_builder.motion_intent; 0: off)
     artifact_version: str
     timings_ms: dict[str, float]
 
@@ -110,6 +111,7 @@ class SceneInferenceOut(BaseModel):
     refine: str = "none"
     lang_fusion: float = 0.0
     fusion_language: str = "bow"
+    motion_intent: float = 0.0
     artifact_version: str
     timings_ms: dict[str, float]
 

@@ -56,12 +56,15 @@ class ArtifactHolder:
         precision: str = "fp32",
         decode: str = "argmax",
         fusion_language: str | None = None,
+        motion_intent: bool = False,
     ) -> None:
         self.model_loader = model_loader
         self.precision = precision
         self.decode = decode  # the server's default decoding: an artifact that cannot run it is refused
         # the server's default language fusion is on: the library's instruction vectors are made before serving
         self.fusion_language = fusion_language
+        # the server's default motion-intent term is on: the library's intent classifier is fitted before serving
+        self.motion_intent = motion_intent
         self._current: Artifact | None = None
         self._lock = asyncio.Lock()
         self.last_error: str | None = None
@@ -77,7 +80,8 @@ class ArtifactHolder:
 
     def load_sync(self, path: Path | str) -> Artifact:
         loaded: Future[Any] | None = None
-        if self.fusion_language in ("minilm", "both"):  # the sentence encoder loads (~5 s) beside the artifact
+        encoder = self.fusion_language in ("minilm", "both") or self.motion_intent
+        if encoder:  # the sentence encoder loads (~5 s) beside the artifact
             from dme.language_encoder import embed_texts
 
             with ThreadPoolExecutor(1, thread_name_prefix="dme-encoder") as encoder:
@@ -90,13 +94,18 @@ class ArtifactHolder:
                 loaded.result()
             except Exception as exc:  # an encoder that cannot load refuses the artifact, with the reason
                 raise ArtifactError(
-                    f"DME_LANG_FUSION with DME_FUSION_LANGUAGE={self.fusion_language}: the sentence encoder did not "
-                    f"load ({type(exc).__name__}: {exc}); install the project's encoder or use DME_FUSION_LANGUAGE=bow"
+                    f"DME_LANG_FUSION with DME_FUSION_LANGUAGE={self.fusion_language} or DME_MOTION_INTENT: the "
+                    f"sentence encoder did not load ({type(exc).__name__}: {exc}); install the project's encoder, or "
+                    "use DME_FUSION_LANGUAGE=bow and DME_MOTION_INTENT=0"
                 ) from exc
         if self.fusion_language is not None:
             from index_builder.language_fusion import prepare
 
             prepare(art, self.fusion_language)
+        if self.motion_intent:
+            from index_builder import motion_intent
+
+            motion_intent.prepare(art)
         return art
 
     def _load(self, path: Path | str) -> Artifact:

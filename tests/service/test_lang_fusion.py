@@ -1,5 +1,5 @@
 """``lang_fusion`` on the service: a request's weight or the server's DME_LANG_FUSION, the fused order of
-index_builder.language_fusion, the weight echoed, and bad weights refused with 422.
+index_builder.language_fusion, the weight echoed, and bad weights refused with 422; DME_MOTION_INTENT likewise.
 
     pytest tests/service/test_lang_fusion.py
 """
@@ -14,6 +14,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from index_builder.language_fusion import fuse_retrieved
+from index_builder.scene_path import retrieve_numpy
 from index_builder.testing import LINEAR_LOADER
 from service.config import Settings
 from service.main import create_app
@@ -113,3 +114,25 @@ def test_minilm_fusion_matches_a_paraphrase_the_words_cannot(artifacts: dict[str
         got = part(c, k=3, instruction="rotate the dial")
         assert got["fusion_language"] == "minilm" and got["lang_fusion"] == 16.0
         assert [t["source"]["instruction"] for t in got["trajectories"]] == ["turn the knob"] * 3
+
+
+def test_the_servers_motion_intent_gives_the_fused_order(artifacts: dict[str, Path]) -> None:
+    """DME_MOTION_INTENT re-scores every request as index_builder.language_fusion does (with the request's fusion
+    weight, here the server's 0), is echoed on both routes, and a negative weight is refused at start-up."""
+    from dme.segmentation.toy import toy_scene
+
+    with make_client(artifacts["a"], motion_intent=4.0) as c:
+        art = c.app.state.runtime.holder.current  # type: ignore[attr-defined]
+        got = part(c, k=5)
+        assert got["motion_intent"] == 4.0 and got["lang_fusion"] == 0.0
+        s, i = retrieve_numpy(art, PTS, "turn the knob", 5, motion_intent=4.0)  # the in-process scene path
+        assert len(art.library) > 5
+        assert [t["id"] for t in got["trajectories"]] == i.tolist()
+        np.testing.assert_allclose([t["score"] for t in got["trajectories"]], s, rtol=1e-5, atol=1e-5)
+        scene = toy_scene("box_lever_handle", n_points=20_000, seed=0)
+        body = {"points": scene.points.tolist(), "instruction": "turn the knob", "k": 2,
+                "sensor_origin": scene.sensor_origin.tolist()}  # fmt: skip
+        r = c.post("/v1/infer", json=body)
+        assert r.status_code == 200 and r.json()["motion_intent"] == 4.0 and "fusion" in r.json()["timings_ms"]
+    with pytest.raises(ValueError, match="motion_intent"):
+        Settings(artifact=str(artifacts["a"]), motion_intent=-1.0)
