@@ -37,6 +37,7 @@ import numpy as np
 from starlette.requests import ClientDisconnect, Request
 
 from dme.evaluation.fusion import MAX_LANG_FUSION
+from index_builder.motion_intent import MAX_MOTION_INTENT
 
 CONTENT_TYPES: dict[str, str] = {
     "application/octet-stream": "raw",
@@ -121,6 +122,7 @@ class CloudRequest:
     decode: str | None = None  # argmax | mbr (service.decoding); None: not asked, the server's DME_DECODE applies
     refine: str | None = None  # scene route: none | icp (service.execution); None: the server's DME_REFINE
     lang_fusion: float | None = None  # language-fusion weight (index_builder.language_fusion); None: DME_LANG_FUSION
+    motion_intent: float | None = None  # motion-intent weight (index_builder.motion_intent); None: DME_MOTION_INTENT
 
 
 def parse_points(data: Any, max_points: int, what: str) -> np.ndarray:
@@ -207,6 +209,8 @@ def check_ignored_query(q: Any, cap: int, scene: bool) -> None:
         parse_decode(q.get("decode"))
     if q.get("lang_fusion") is not None:
         parse_lang_fusion(q.get("lang_fusion"))
+    if q.get("motion_intent") is not None:
+        parse_motion_intent(q.get("motion_intent"))
     if scene and q.get("refine") is not None:
         parse_refine(q.get("refine"))
     if scene and q.get("frame_convention") not in (None, "z_up", "optical"):
@@ -222,10 +226,8 @@ def parse_refine(value: Any) -> str | None:
     return str(value)
 
 
-def parse_lang_fusion(value: Any) -> float | None:
-    """``lang_fusion``: a weight in 0..MAX_LANG_FUSION (a number, or its text in a query string); None: not asked."""
-    if value is None:
-        return None
+def _weight(value: Any, maximum: float) -> float | None:
+    """A number in 0..maximum (or its text in a query string), else None."""
     try:
         w = (
             float(value)
@@ -233,12 +235,35 @@ def parse_lang_fusion(value: Any) -> float | None:
             else None
         )
     except ValueError:
-        w = None
-    if w is None or not 0.0 <= w <= MAX_LANG_FUSION:
+        return None
+    return w if w is not None and 0.0 <= w <= maximum else None
+
+
+def parse_lang_fusion(value: Any) -> float | None:
+    """``lang_fusion``: a weight in 0..MAX_LANG_FUSION (a number, or its text in a query string); None: not asked."""
+    if value is None:
+        return None
+    w = _weight(value, MAX_LANG_FUSION)
+    if w is None:
         raise RequestError(
             422,
             f"lang_fusion: {value!r} is not a number in 0..{MAX_LANG_FUSION:g} (0: the embedding's similarity "
             "alone; 1: it and the language similarity weighed alike, each standardised)",
+        )
+    return w
+
+
+def parse_motion_intent(value: Any) -> float | None:
+    """``motion_intent``: a weight in 0..MAX_MOTION_INTENT (a number, or its text in a query string); None: not
+    asked."""
+    if value is None:
+        return None
+    w = _weight(value, MAX_MOTION_INTENT)
+    if w is None:
+        raise RequestError(
+            422,
+            f"motion_intent: {value!r} is not a number in 0..{MAX_MOTION_INTENT:g} (0: off; w adds w · log P(the "
+            "trajectory's motion kind | the instruction) to its score)",
         )
     return w
 
@@ -371,6 +396,7 @@ async def parse_cloud_request(
         frame_id=parse_frame_id(get("frame_id")),
         decode=parse_decode(get("decode")),
         lang_fusion=parse_lang_fusion(get("lang_fusion")),
+        motion_intent=parse_motion_intent(get("motion_intent")),
         refine=parse_refine(get("refine")) if scene else None,
         frame_convention=convention,
         T_world_sensor=None if T_ws is None else parse_frame(T_ws, "T_world_sensor"),

@@ -452,7 +452,11 @@ class Pipeline:
     default_decode: str = "argmax"
     default_lang_fusion: float = 0.0
     fusion_language: str = "bow"
-    motion_intent: float = 0.0  # DME_MOTION_INTENT: every request (index_builder.motion_intent)
+    default_motion_intent: float = 0.0
+
+    def motion_intent(self, req: CloudRequest) -> float:
+        """The request's motion-intent weight, or the server's default (``DME_MOTION_INTENT``)."""
+        return self.default_motion_intent if req.motion_intent is None else req.motion_intent
 
     def lang_fusion(self, req: CloudRequest) -> float:
         """The request's language-fusion weight, or the server's default."""
@@ -465,7 +469,8 @@ class Pipeline:
             inline_max_points=self.inline_max_points, speed=self.speed, frame_id=req.frame_id,
             decode=req.decode or self.default_decode,
             mbr_temperature=self.mbr_temperature,
-            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language, motion_intent=self.motion_intent,
+            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
+            motion_intent=self.motion_intent(req),
         )  # fmt: skip
 
     async def scene(self, req: CloudRequest, timer: Timer, alternatives: int = 0) -> dict[str, Any]:
@@ -475,5 +480,6 @@ class Pipeline:
             req.sensor_origin, timer, sensor_frame(req.frame_convention, req.T_world_sensor, req.up, req.frame_id),
             req.rows, self.speed, req.decode or self.default_decode, self.mbr_temperature, alternatives,
             refine=req.refine or self.default_refine, segmentation_threads=self.segmentation_threads,
-            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language, motion_intent=self.motion_intent,
+            lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
+            motion_intent=self.motion_intent(req),
         )  # fmt: skip

@@ -29,6 +29,7 @@ from dme_client.models import SceneResult
 _LANG_FUSION = (
     "weight of the language similarity to the library instructions (0 = the paper's retrieval; default: the server's)"
 )
+_MOTION_INTENT = "weight of the motion-intent term (0 = off; default: the server's)"
 
 
 def _jsonable(obj: Any) -> Any:
@@ -48,8 +49,9 @@ def _infer_with_html(c: DMEClient, args: argparse.Namespace, instr: str | list[s
     from dme_client.html import infer_json, viewer_assets, write_scene_html
 
     doc = infer_json(
-        c, args.cloud, instr, args.k, args.sensor_origin, args.format, alternatives=4, lang_fusion=args.lang_fusion
-    )
+        c, args.cloud, instr, args.k, args.sensor_origin, args.format, alternatives=4, lang_fusion=args.lang_fusion,
+        motion_intent=args.motion_intent,
+    )  # fmt: skip
     path = write_scene_html(args.html, viewer_assets(c), args.cloud, doc, args.sensor_origin, args.format)
     print(f"dme-client: wrote {path} ({path.stat().st_size / 1e6:.1f} MB)", file=sys.stderr)
     return SceneResult.from_json(doc)
@@ -69,12 +71,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     s.add_argument("--format", default=None, help="raw, npy, ply, pcd or xyz (default: from the extension)")
     s.add_argument("--html", default=None, metavar="OUT.html", help="also write the answer's 3-D view to one file")
     s.add_argument("--lang-fusion", type=float, default=None, help=_LANG_FUSION)
+    s.add_argument("--motion-intent", type=float, default=None, help=_MOTION_INTENT)
     s = sub.add_parser("infer-part", help="pre-segmented part (part frame) + instruction")
     s.add_argument("cloud")
     s.add_argument("instruction")
     s.add_argument("--k", type=int, default=1)
     s.add_argument("--format", default=None)
     s.add_argument("--lang-fusion", type=float, default=None, help=_LANG_FUSION)
+    s.add_argument("--motion-intent", type=float, default=None, help=_MOTION_INTENT)
     s = sub.add_parser("trajectory", help="a library trajectory by id")
     s.add_argument("id", type=int)
     sub.add_parser("index", help="the served artifact")
@@ -89,12 +93,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 else:
                     out = c.infer(
                         args.cloud, instr, k=args.k, sensor_origin=args.sensor_origin, format=args.format,
-                        lang_fusion=args.lang_fusion,
+                        lang_fusion=args.lang_fusion, motion_intent=args.motion_intent,
                     )  # fmt: skip
             elif args.cmd == "infer-part":
                 out = c.infer_part(
-                    args.cloud, args.instruction, k=args.k, format=args.format, lang_fusion=args.lang_fusion
-                )
+                    args.cloud, args.instruction, k=args.k, format=args.format, lang_fusion=args.lang_fusion,
+                    motion_intent=args.motion_intent,
+                )  # fmt: skip
             elif args.cmd == "trajectory":
                 out = c.trajectory(args.id)
             elif args.cmd == "index":

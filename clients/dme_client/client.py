@@ -93,6 +93,12 @@ def _params(
     return out
 
 
+def _weights(lang_fusion: float | None, motion_intent: float | None) -> list[tuple[str, str]]:
+    """The retrieval's re-scoring weights a request asks for (none: the server's defaults)."""
+    named = (("lang_fusion", lang_fusion), ("motion_intent", motion_intent))
+    return [(name, repr(float(w))) for name, w in named if w is not None]
+
+
 @dataclass(frozen=True)
 class SensorOptions:
     """How the scene cloud's frame relates to a z-up one (the server's ``frame_convention``, ``T_world_sensor``,
@@ -228,11 +234,10 @@ class _Base:
         frame: np.ndarray | None,
         format: str | None,
         lang_fusion: float | None = None,
+        motion_intent: float | None = None,
     ) -> _Req:
         body, ctype = encode_cloud(cloud, format)
-        params = _params(instruction, None, k, frame)
-        if lang_fusion is not None:
-            params.append(("lang_fusion", repr(float(lang_fusion))))
+        params = _params(instruction, None, k, frame) + _weights(lang_fusion, motion_intent)
         return _Req("POST", "/v1/infer/part", params, body, None, {"Content-Type": ctype})
 
     @staticmethod
@@ -245,6 +250,7 @@ class _Base:
         sensor: SensorOptions | None = None,
         refine: str | None = None,
         lang_fusion: float | None = None,
+        motion_intent: float | None = None,
     ) -> _Req:
         body, ctype = encode_cloud(cloud, format)
         steps = None if isinstance(instruction, str) else list(instruction)
@@ -252,8 +258,7 @@ class _Base:
         params = _params(single, steps, k, None, sensor_origin) + (sensor.params() if sensor else [])
         if refine is not None:
             params.append(("refine", refine))
-        if lang_fusion is not None:
-            params.append(("lang_fusion", repr(float(lang_fusion))))
+        params += _weights(lang_fusion, motion_intent)
         return _Req("POST", "/v1/infer", params, body, None, {"Content-Type": ctype})
 
     @staticmethod
@@ -330,10 +335,13 @@ class DMEClient(_Base):
         frame: np.ndarray | None = None,
         format: str | None = None,
         lang_fusion: float | None = None,
+        motion_intent: float | None = None,
     ) -> PartResult:
         """Trajectories for a pre-segmented part (points in its part frame); ``frame`` = T_scene_part;
-        ``lang_fusion``: the weight of the language similarity to the library instructions (default: the server's)."""
-        return PartResult.from_json(self._send(self._infer_part(points, instruction, k, frame, format, lang_fusion)))
+        ``lang_fusion``: the weight of the language similarity to the library instructions, ``motion_intent`` that
+        of the motion-intent term (default: the server's, each)."""
+        req = self._infer_part(points, instruction, k, frame, format, lang_fusion, motion_intent)
+        return PartResult.from_json(self._send(req))
 
     def infer(
         self,
@@ -346,12 +354,14 @@ class DMEClient(_Base):
         refine: str | None = None,
         min_fitness: float | None = None,
         lang_fusion: float | None = None,
+        motion_intent: float | None = None,
     ) -> SceneResult:
         """Segment the scene and retrieve trajectories; a list of instructions is a manual (one step each).
         ``refine``: "icp" or "none" (default: the server's); ``min_fitness``: raise :class:`PoorFitError` when a
         step's best trajectory fits the observed part worse (its ``fit.fitness``, 0..1) instead of returning it;
-        ``lang_fusion``: the weight of the language similarity to the library instructions (default: the server's)."""
-        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine, lang_fusion)
+        ``lang_fusion``: the weight of the language similarity to the library instructions, ``motion_intent`` that
+        of the motion-intent term (default: the server's, each)."""
+        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine, lang_fusion, motion_intent)
         return self._check_fit(SceneResult.from_json(self._send(req)), min_fitness)
 
     def trajectory(self, trajectory_id: int) -> LibraryTrajectory:
@@ -429,8 +439,9 @@ class AsyncDMEClient(_Base):
         frame: np.ndarray | None = None,
         format: str | None = None,
         lang_fusion: float | None = None,
+        motion_intent: float | None = None,
     ) -> PartResult:
-        req = self._infer_part(points, instruction, k, frame, format, lang_fusion)
+        req = self._infer_part(points, instruction, k, frame, format, lang_fusion, motion_intent)
         return PartResult.from_json(await self._send(req))
 
     async def infer(
@@ -444,8 +455,9 @@ class AsyncDMEClient(_Base):
         refine: str | None = None,
         min_fitness: float | None = None,
         lang_fusion: float | None = None,
+        motion_intent: float | None = None,
     ) -> SceneResult:
-        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine, lang_fusion)
+        req = self._infer(scene, instruction, k, sensor_origin, format, sensor, refine, lang_fusion, motion_intent)
         return self._check_fit(SceneResult.from_json(await self._send(req)), min_fitness)
 
     async def trajectory(self, trajectory_id: int) -> LibraryTrajectory:

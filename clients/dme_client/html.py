@@ -99,10 +99,13 @@ def infer_json(
     sensor: SensorOptions | None = None,
     alternatives: int = 0,
     lang_fusion: float | None = None,
+    motion_intent: float | None = None,
 ) -> dict[str, Any]:
     """:meth:`DMEClient.infer`'s request, answered as the server's JSON document (every field, also those this
     client does not model), with ``alternatives`` runner-up candidates per step when > 0."""
-    req = client._infer(scene, instruction, k, sensor_origin, format, sensor, lang_fusion=lang_fusion)
+    req = client._infer(
+        scene, instruction, k, sensor_origin, format, sensor, lang_fusion=lang_fusion, motion_intent=motion_intent
+    )
     if alternatives:
         req = dataclasses.replace(req, params=[*(req.params or []), ("alternatives", str(int(alternatives)))])
     return dict(client._send(req))

@@ -134,5 +134,30 @@ def test_the_servers_motion_intent_gives_the_fused_order(artifacts: dict[str, Pa
                 "sensor_origin": scene.sensor_origin.tolist()}  # fmt: skip
         r = c.post("/v1/infer", json=body)
         assert r.status_code == 200 and r.json()["motion_intent"] == 4.0 and "fusion" in r.json()["timings_ms"]
+        off = part(c, k=5, motion_intent=0)  # a request's own weight wins, here: off
+        assert off["motion_intent"] == 0.0 and "fusion" not in off["timings_ms"]
+        _, i0 = retrieve_numpy(art, PTS, "turn the knob", 5)
+        assert [t["id"] for t in off["trajectories"]] == i0.tolist()
+        r = c.post("/v1/infer", json={**body, "motion_intent": 0})
+        assert r.status_code == 200 and r.json()["motion_intent"] == 0.0
     with pytest.raises(ValueError, match="motion_intent"):
         Settings(artifact=str(artifacts["a"]), motion_intent=-1.0)
+
+
+@pytest.mark.parametrize("value", ["-1", "abc", "17", "nan"])
+def test_a_bad_motion_intent_is_a_422_that_says_what_to_send(client: TestClient, value: str) -> None:
+    r = client.post(
+        "/v1/infer/part", content=PTS.tobytes(), headers=RAW, params={"instruction": "pull", "motion_intent": value}
+    )
+    assert r.status_code == 422 and "motion_intent" in r.json()["detail"] and "0..16" in r.json()["detail"]
+    r = client.post("/v1/infer/part", json={"points": PTS.tolist(), "instruction": "pull", "motion_intent": True})
+    assert r.status_code == 422 and "motion_intent" in r.json()["detail"]
+
+
+def test_the_python_client_sends_the_motion_intent(server: str) -> None:
+    from dme_client import DMEClient
+
+    with DMEClient(server) as c:
+        on = c.infer_part(PTS, "turn the knob", k=3, motion_intent=4)
+        off = c.infer_part(PTS, "turn the knob", k=3)
+    assert [t.id for t in on.trajectories] != [t.id for t in off.trajectories]

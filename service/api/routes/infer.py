@@ -16,6 +16,7 @@ from fastapi.responses import Response
 
 from dme.evaluation.fusion import MAX_LANG_FUSION
 from index_builder.artifact import Artifact
+from index_builder.motion_intent import MAX_MOTION_INTENT
 from service.api.deps import check_inference_key, current_artifact
 from service.errors import OverloadedError
 from service.frames import CONVENTIONS
@@ -50,6 +51,12 @@ _LANG_FUSION = {
     "DME_LANG_FUSION)",
 }  # fmt: skip
 
+_MOTION_INTENT = {
+    "type": "number", "minimum": 0, "maximum": MAX_MOTION_INTENT,
+    "description": "motion intent: adds w · log P(the trajectory's motion kind | the instruction), learned from the "
+    "library's own demonstrations, to each trajectory's score; 0 = off (default: the server's DME_MOTION_INTENT)",
+}  # fmt: skip
+
 _BINARY_INSTRUCTION = (
     "with a binary body: required (on the scene route, or repeated `step`); ignored with a JSON body, "
     "which carries its own"
@@ -68,6 +75,7 @@ def _body(scene: bool) -> dict[str, Any]:
         "when absent, the server's DME_DECODE (argmax unless set)",
     }  # fmt: skip
     props["lang_fusion"] = _LANG_FUSION
+    props["motion_intent"] = _MOTION_INTENT
     props["frame_id"] = {"type": "string", "maxLength": 256, "description": "echoed in the answer (e.g. a tf frame)"}
     if scene:
         props["points"]["description"] = "N×3 points in metres, in the sensor frame; NaN/inf rows (holes) are dropped"
@@ -104,6 +112,7 @@ def _body(scene: bool) -> dict[str, Any]:
     q.append(("frame_id", {"type": "string"}))
     q.append(("decode", {"type": "string", "enum": ["argmax", "mbr"]}))
     q.append(("lang_fusion", _LANG_FUSION))
+    q.append(("motion_intent", _MOTION_INTENT))
     if scene:
         q += [("step", {"type": "array", "items": {"type": "string"}}), ("sensor_origin", {"type": "string"})]
         q.append(("alternatives", _ALTERNATIVES))
