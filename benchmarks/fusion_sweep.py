@@ -135,9 +135,13 @@ def plot(rows: list[dict], languages: list[str], weights: list[float], path: Pat
     import matplotlib.pyplot as plt
 
     intents = sorted({row["motion_intent"] for row in rows})
-    fig, axes = plt.subplots(1, len(intents), figsize=(6 * len(intents), 4), squeeze=False, sharey=True)
+    ncols = min(3, len(intents))
+    nrows = -(-len(intents) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.4 * nrows), squeeze=False, sharey=True)
     x = np.arange(len(weights))
-    for ax, v in zip(axes[0], intents, strict=True):
+    for ax in axes.flat[len(intents) :]:
+        ax.set_visible(False)
+    for ax, v in zip(axes.flat, intents, strict=False):
         for lang, color in zip(languages, ("tab:blue", "tab:orange", "tab:green"), strict=False):
             r = [row for row in rows if row["language"] == lang and row["motion_intent"] == v]
             ax.plot(x, [row["reach"] for row in r], "-o", c=color, label=f"reach, {lang}")
@@ -146,7 +150,8 @@ def plot(rows: list[dict], languages: list[str], weights: list[float], path: Pat
         ax.set_xlabel("language-fusion weight")
         ax.set_title(f"motion intent {v:g}", fontsize=9)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("% of instructions")
+    for row_axes in axes:
+        row_axes[0].set_ylabel("% of instructions")
     axes[0][0].legend(fontsize=7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()

@@ -57,6 +57,7 @@ class _Intent:
     intercept: np.ndarray  # (K,)
     kinds: tuple[str, ...]  # the kinds the library has, in the classifier's order
     row_kind: np.ndarray  # (n,) index into ``kinds`` per library row; _NO_KIND: not computed yet
+    informative: bool = True  # False: fewer than two kinds to tell apart, the term is 0 for every row
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def log_probs(self, query: np.ndarray) -> np.ndarray:
@@ -96,8 +97,9 @@ def prepare(artifact: Artifact) -> _Intent:
     labels = np.array([row_kind(artifact, int(r)) for r in rows])
     kinds = tuple(k for k in MOTION_KINDS if k in set(labels.tolist()))
     row_kinds = np.full(n, _NO_KIND, np.int64)
-    if len(kinds) < 2:  # one kind or none: the words cannot tell kinds apart, the term is constant
-        coef, intercept = np.zeros((max(len(kinds), 1), table.vectors.shape[1])), np.zeros(max(len(kinds), 1))
+    informative = len(kinds) >= 2
+    if not informative:  # one kind or none (no instructions): nothing to tell apart, the term is 0
+        coef, intercept = np.zeros((1, table.vectors.shape[1])), np.zeros(1)
         kinds = kinds or (MOTION_KINDS[0],)
     else:
         lr = LogisticRegression(C=INTENT_C, max_iter=5000)
@@ -105,15 +107,18 @@ def prepare(artifact: Artifact) -> _Intent:
         order = [list(lr.classes_).index(k) for k in kinds]
         coef, intercept = lr.coef_[order], lr.intercept_[order]
     row_kinds[rows] = [kinds.index(k) for k in labels]
-    intent = _Intent(np.asarray(coef, np.float64), np.asarray(intercept, np.float64), kinds, row_kinds)
+    intent = _Intent(np.asarray(coef, np.float64), np.asarray(intercept, np.float64), kinds, row_kinds, informative)
     with _LOCK:
         return _MODELS.setdefault(artifact, intent)
 
 
 def intent_log_probs(artifact: Artifact, instruction: str, rows: np.ndarray) -> np.ndarray:
     """(len(rows),) log(P(kind of each library row's trajectory | instruction) + :data:`INTENT_FLOOR`); a row whose
-    kind the classifier does not know gets the floor."""
+    kind the classifier does not know gets the floor; all zeros when the library has fewer than two kinds (or no
+    instructions) to learn from."""
     intent = prepare(artifact)
+    if not intent.informative:
+        return np.zeros(len(rows))
     lp = np.append(intent.log_probs(query_language(artifact, instruction, INTENT_LANGUAGE)), np.log(INTENT_FLOOR))
     return lp[_kinds_of(intent, artifact, np.asarray(rows, np.int64))]
 

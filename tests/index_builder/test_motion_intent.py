@@ -62,22 +62,26 @@ PAIRS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def artifact(tmp_path_factory: pytest.TempPathFactory) -> Artifact:
+def _build(tmp: Path, spec: list[tuple[str, str, list[Trajectory]]]) -> Artifact:
     rng = np.random.default_rng(1)
     pairs, demos, folds = [], [], {}
-    for p, (text, _, trajs) in enumerate(PAIRS):
+    for p, (text, _, trajs) in enumerate(spec):
         obj = f"obj{p:02d}"
         folds[obj] = 1 + p % 5
         part = Part(f"part_{p}", rng.normal(scale=0.03, size=(200, 3)).astype(np.float32))
         pairs.append(Pair(p, obj, Instruction(text), part=part, part_name=part.name))
         demos += [Demonstration(f"d{p}_{d}", p, t) for d, t in enumerate(trajs)]
-    out = tmp_path_factory.mktemp("intent") / "a"
-    ckpt = LinearModel(3).save(out.parent / ".ckpt")
+    out = tmp / "a"
+    ckpt = LinearModel(3).save(tmp / ".ckpt")
     build_artifact(
         BuildConfig(str(ckpt), segments=False), out, load_linear_model, dataset=Dataset("intent", folds, pairs, demos)
     )
     return load_artifact(out, load_linear_model)
+
+
+@pytest.fixture(scope="module")
+def artifact(tmp_path_factory: pytest.TempPathFactory) -> Artifact:
+    return _build(tmp_path_factory.mktemp("intent"), PAIRS)
 
 
 def _kind_of_demo(demo_id: str) -> str:
@@ -148,7 +152,18 @@ def test_negative_weights_are_refused(artifact: Artifact) -> None:
         fuse_retrieved(artifact, scores, ids, "open the drawer", 1.0, "bow", motion_intent=-1.0)
 
 
-def test_the_cli_flag_reaches_the_retrieval(artifact: Artifact, tmp_path: Path) -> None:
+def test_a_library_of_one_kind_gives_no_term(tmp_path: Path) -> None:
+    """Nothing to tell apart: the term is 0 for every row, so the fused order is language fusion's alone."""
+    art = _build(tmp_path, [(t, "pull", [pull(0.1), pull(0.2)]) for t in ("open the drawer", "pull the door open")])
+    n = len(art.library)
+    np.testing.assert_array_equal(intent_log_probs(art, "close the drawer", np.arange(n)), np.zeros(n))
+    scores, ids = retrieve_numpy(art, PTS, "close the drawer", n)
+    a = fuse_retrieved(art, scores, ids, "close the drawer", 2.0, "bow")
+    b = fuse_retrieved(art, scores, ids, "close the drawer", 2.0, "bow", motion_intent=4.0)
+    np.testing.assert_array_equal(a[1], b[1])
+
+
+def test_the_cli_flag_reaches_the_retrieval() -> None:
     from index_builder.evaluate_scenes import build_parser
 
     assert build_parser().parse_args(["--motion-intent", "2"]).motion_intent == 2.0
