@@ -226,8 +226,11 @@ def parse_refine(value: Any) -> str | None:
     return str(value)
 
 
-def _weight(value: Any, maximum: float) -> float | None:
-    """A number in 0..maximum (or its text in a query string), else None."""
+def _parse_weight(value: Any, name: str, maximum: float, meaning: str) -> float | None:
+    """A request's weight ``name``: a number in 0..maximum, or its text in a query string; None: not asked; else 422
+    saying the range and ``meaning``."""
+    if value is None:
+        return None
     try:
         w = (
             float(value)
@@ -235,37 +238,23 @@ def _weight(value: Any, maximum: float) -> float | None:
             else None
         )
     except ValueError:
-        return None
-    return w if w is not None and 0.0 <= w <= maximum else None
+        w = None
+    if w is None or not 0.0 <= w <= maximum:
+        raise RequestError(422, f"{name}: {value!r} is not a number in 0..{maximum:g} ({meaning})")
+    return w
 
 
 def parse_lang_fusion(value: Any) -> float | None:
     """``lang_fusion``: a weight in 0..MAX_LANG_FUSION (a number, or its text in a query string); None: not asked."""
-    if value is None:
-        return None
-    w = _weight(value, MAX_LANG_FUSION)
-    if w is None:
-        raise RequestError(
-            422,
-            f"lang_fusion: {value!r} is not a number in 0..{MAX_LANG_FUSION:g} (0: the embedding's similarity "
-            "alone; 1: it and the language similarity weighed alike, each standardised)",
-        )
-    return w
+    meaning = "0: the embedding's similarity alone; 1: it and the language similarity weighed alike, each standardised"
+    return _parse_weight(value, "lang_fusion", MAX_LANG_FUSION, meaning)
 
 
 def parse_motion_intent(value: Any) -> float | None:
     """``motion_intent``: a weight in 0..MAX_MOTION_INTENT (a number, or its text in a query string); None: not
     asked."""
-    if value is None:
-        return None
-    w = _weight(value, MAX_MOTION_INTENT)
-    if w is None:
-        raise RequestError(
-            422,
-            f"motion_intent: {value!r} is not a number in 0..{MAX_MOTION_INTENT:g} (0: off; w adds w · log P(the "
-            "trajectory's motion kind | the instruction) to its score)",
-        )
-    return w
+    meaning = "0: off; w adds w · log P(the trajectory's motion kind | the instruction) to its score"
+    return _parse_weight(value, "motion_intent", MAX_MOTION_INTENT, meaning)
 
 
 def parse_decode(value: Any) -> str | None:
