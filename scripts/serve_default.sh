@@ -7,7 +7,8 @@
 # → `dme build-index` with the household world's demonstrations as the library and the synthetic world's training
 # segments for the part ranking, the request scenes also cut into panel candidates (drawer fronts, doors; docs/results.md,
 # "Scene path") → artifacts/default (published atomically) → uvicorn
-# with language fusion on (DME_LANG_FUSION=4, DME_FUSION_LANGUAGE=minilm unless set). DME_DTW_MATRIX_MAX=0 builds
+# with language fusion and the motion-intent term on (DME_LANG_FUSION=4, DME_FUSION_LANGUAGE=minilm,
+# DME_MOTION_INTENT=4 unless set). DME_DTW_MATRIX_MAX=0 builds
 # without the library's DTW-MT matrix (no decode=mbr; a third of the build time, docs/benchmarks.md).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
 set -euo pipefail
@@ -38,8 +39,10 @@ else
 fi
 
 if [ "${1:-}" = "--build-only" ]; then exit 0; fi
-# the product's retrieval: language fusion (the sentence encoder), weight and language chosen on the scene benchmark's val
-# split and its rewordings (docs/results.md, "Language fusion"); DME_LANG_FUSION=0 serves the paper's retrieval
+# the product's retrieval: language fusion (the sentence encoder) and the motion-intent term, weights and language chosen
+# on the scene benchmark's val split and its rewordings (docs/results.md, "Language fusion");
+# DME_LANG_FUSION=0 DME_MOTION_INTENT=0 serves the paper's retrieval
 export DME_LANG_FUSION=${DME_LANG_FUSION:-4} DME_FUSION_LANGUAGE=${DME_FUSION_LANGUAGE:-minilm}
+export DME_MOTION_INTENT=${DME_MOTION_INTENT:-4}
 log "starting the service on ${DME_HOST:-0.0.0.0}:${DME_PORT:-8000} (artifact $ART)"
 exec "$PY" -m service --artifact "$ART" --host "${DME_HOST:-0.0.0.0}" --port "${DME_PORT:-8000}"
