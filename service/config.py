@@ -32,7 +32,7 @@
 | ``DME_REFINE`` | ``none`` | scene route: pose refinement a request gets unless it asks (``none`` or ``icp``) |
 | ``DME_LANG_FUSION`` | 0 | language-fusion weight of a request that does not ask (index_builder.language_fusion) |
 | ``DME_FUSION_LANGUAGE`` | ``bow`` | its instruction similarity: ``bow``, ``minilm`` (the encoder) or ``both`` |
-| ``DME_MOTION_INTENT`` | 0 | weight of the retrieval's motion-intent term, all requests (index_builder.motion_intent) |
+| ``DME_MOTION_INTENT`` | 0 | motion-intent weight of a request that does not ask (index_builder.motion_intent) |
 | ``DME_LOG_LEVEL`` / ``DME_ACCESS_LOG`` | ``info`` / true | log level; an access line per request (request id) |
 | ``DME_API_KEY`` | unset | when set, inference routes need header ``X-API-Key`` |
 | ``DME_ADMIN_API_KEY`` | unset | admin routes are disabled unless set; then they need ``X-API-Key`` |
