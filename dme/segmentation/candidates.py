@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 
 from dme.geometry.pointcloud_io import DEFAULT_MAX_POINTS, validate_point_cloud
 from dme.segmentation.frames import part_frame
-from dme.segmentation.panels import PanelConfig, panel_items
+from dme.segmentation.panels import PanelConfig, panel_items, point_spacing
 
 o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
@@ -432,11 +432,15 @@ def generate_candidates(
     if cfg.panels:
         with _timed(t, "panels"):
             small = normals[cfg.scales[0].radius_small]
+            spacing = point_spacing(kpts, tree=tree)
+            radius = cfg.panel.normal_spacings * spacing
+            if radius > cfg.scales[0].radius_small:  # a sparse view: normals over enough neighbours to agree
+                small = _normals(_pcd(kpts), radius, cfg.max_nn_small, origin)
             voxel_kept = np.full(len(down), -1, np.int64)
             voxel_kept[kidx] = np.arange(kidx.size)
             found = panel_items(
                 kpts, small, dons[0], origin, [it[1] for it in completed], cfg.panel, np.asarray(cfg.up, np.float64),
-                dense=(pts, voxel_kept[down_index]),
+                dense=(pts, voxel_kept[down_index]), spacing=spacing,
             )  # fmt: skip
             completed = _deduplicate(completed + [(len(cfg.scales), v, n, c) for v, n, c in found], cfg.dedup_iou)
     with _timed(t, "frames"):

@@ -72,6 +72,11 @@ class PanelConfig:
     # also cut into equal horizontal strips, for each count in strips
     strips: tuple[int, ...] = (2, 3, 4)
     strip_panels: int = 4
+    # sparse views (a kitchen unit in a 30k-point view, its points 4–8 mm apart after down-sampling): the links reach
+    # at least link_spacings median point spacings, and the caller estimates the normals over at least
+    # normal_spacings of them (candidates.py); 0: the fixed link_eps and the scale's radius
+    link_spacings: float = 1.6
+    normal_spacings: float = 3.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "strips", tuple(int(n) for n in self.strips))  # a JSON list read back
@@ -85,15 +90,31 @@ def _principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return c, vt, proj.max(axis=0) - proj.min(axis=0)
 
 
+def point_spacing(points: np.ndarray, sample: int = 4000, tree: cKDTree | None = None) -> float:
+    """Median distance from a point to its nearest neighbour (m), over an even sample of ``points`` (``tree``: a
+    KD-tree of ``points`` already built)."""
+    if len(points) < 2:
+        return 0.0
+    tree = cKDTree(points) if tree is None else tree
+    idx = np.linspace(0, len(points) - 1, min(sample, len(points))).round().astype(np.int64)
+    d, _ = tree.query(points[idx], k=2)
+    return float(np.median(d[:, 1]))
+
+
 def smooth_regions(
-    points: np.ndarray, normals: np.ndarray, don: np.ndarray, config: PanelConfig = PanelConfig()
+    points: np.ndarray,
+    normals: np.ndarray,
+    don: np.ndarray,
+    config: PanelConfig = PanelConfig(),
+    link_eps: float | None = None,
 ) -> list[np.ndarray]:
     """Connected regions of smooth points whose neighbouring normals agree (indices into ``points``), largest first,
-    each of at least ``min_points``."""
+    each of at least ``min_points``; neighbours within ``link_eps`` (default ``config.link_eps``)."""
     smooth = np.flatnonzero(don <= config.don_max)
     if smooth.size < config.min_points:
         return []
-    pairs = cKDTree(points[smooth]).query_pairs(config.link_eps, output_type="ndarray")
+    eps = config.link_eps if link_eps is None else link_eps
+    pairs = cKDTree(points[smooth]).query_pairs(eps, output_type="ndarray")
     if len(pairs) == 0:
         return []
     n = normals[smooth]
@@ -119,17 +140,21 @@ def panel_items(
     config: PanelConfig = PanelConfig(),
     up: np.ndarray | None = None,
     dense: tuple[np.ndarray, np.ndarray] | None = None,
+    spacing: float = 0.0,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Panel candidates as (sorted indices into ``points``, unit plane normal towards ``origin``, a point on the
     plane); each panel bare and, if any of ``attachable`` (other candidates' indices) stands on it, with them; and
     pairs of panels folded at an edge (the normal and plane of the more upright one, a face a hand pulls on).
     ``dense``: the full-resolution cloud and, per row, the index into ``points`` of its voxel (−1: dropped); with it
-    (and ``config.seams``) regions holding several flush fronts are also cut at their seams."""
+    (and ``config.seams``) regions holding several flush fronts are also cut at their seams. ``spacing``: the
+    points' median spacing (:func:`point_spacing`), the links reach ``link_spacings`` of it when that is more than
+    ``link_eps``."""
     up_v = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float)
     out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     bare: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     n_panels = n_extra = 0
-    queue = [(r, True) for r in smooth_regions(points, normals, don, config)]
+    link = max(config.link_eps, config.link_spacings * spacing)
+    queue = [(r, True) for r in smooth_regions(points, normals, don, config, link)]
     while queue:
         region, whole = queue.pop(0)
         if whole and n_panels >= config.max_panels:

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from dme.segmentation.candidates import SegmentationConfig, candidate_iou, generate_candidates
-from dme.segmentation.panels import PanelConfig, seam_positions, smooth_regions
+from dme.segmentation.panels import PanelConfig, point_spacing, seam_positions, smooth_regions
 
 
 def _grid(x: tuple[float, float], z: tuple[float, float], y: float, step: float = 0.003) -> np.ndarray:
@@ -68,6 +69,44 @@ def test_panels_find_the_drawer_front_with_and_without_its_handle() -> None:
     # a panel's frame sits on its face: z along the outward normal (−y here)
     panel = max(with_panels, key=lambda c: candidate_iou(c.indices, front))
     assert panel.frame[:3, 2] @ np.array([0.0, -1.0, 0.0]) > 0.95
+
+
+def test_point_spacing_is_the_grid_step() -> None:
+    assert point_spacing(_grid((0, 0.3), (0, 0.3), 0.0, step=0.005)) == pytest.approx(0.005, rel=1e-6)
+    assert point_spacing(np.zeros((1, 3))) == 0.0
+
+
+SPARSE_ORIGIN = np.array([0.1, -1.0, 0.6])
+
+
+def sparse_door() -> tuple[np.ndarray, np.ndarray]:
+    """A 45 × 70 cm door 2 cm proud of a cabinet face, about 1 m from the sensor, sampled every 5.5 mm with
+    RealSense-like noise along the rays (σ = 2.5 mm · r²): what a kitchen unit looks like in a 30k-point view."""
+    rng = np.random.default_rng(1)
+    step = 0.0055
+    body = _grid((-0.35, 0.35), (0.0, 0.9), 0.0, step)
+    body = body[~((np.abs(body[:, 0]) < 0.225) & (body[:, 2] > 0.1) & (body[:, 2] < 0.8))]
+    door = _box_surface(np.array([-0.225, -0.02, 0.1]), np.array([0.225, 0.0, 0.8]), step)
+    pts = np.concatenate([body, door])
+    ray = pts - SPARSE_ORIGIN
+    r = np.linalg.norm(ray, axis=1)
+    pts += ray / r[:, None] * rng.normal(scale=0.0025 * r**2)[:, None]
+    front = np.zeros(len(pts), bool)
+    front[len(body) :] = True
+    return pts, front
+
+
+def test_panels_adapt_to_a_sparse_view() -> None:
+    """At 5.5 mm spacing the fixed 6 mm links and 1 cm normals break the door into crumbs; links of 1.6 spacings
+    and normals over 3 spacings find it (PanelConfig.link_spacings / normal_spacings)."""
+    pts, door = sparse_door()
+    origin = SPARSE_ORIGIN
+    cfg = SegmentationConfig(remove_planes=False, panels=True, max_points=len(pts))
+    fixed = replace(cfg, panel=replace(cfg.panel, link_spacings=0.0, normal_spacings=0.0))
+    best = max((candidate_iou(c.indices, door) for c in generate_candidates(pts, origin, cfg).candidates), default=0)
+    old = max((candidate_iou(c.indices, door) for c in generate_candidates(pts, origin, fixed).candidates), default=0)
+    assert best >= 0.8
+    assert old < 0.5
 
 
 def test_panels_are_bounded_in_number() -> None:
