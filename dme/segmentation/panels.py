@@ -5,7 +5,9 @@ DoN lights the rims of small parts standing on a body; a door or a drawer front 
 
 1. the smooth points (small-scale ‖Δn̂‖ below ``don_max``) are linked to their neighbours within ``link_eps`` whose
    normals agree within ``normal_deg`` — region growing as connected components of that graph (scipy), so
-   an edge or a depth step between two faces cuts them apart;
+   an edge or a depth step between two faces cuts them apart; in a sparse view (a kitchen unit in a 30k-point
+   cloud) the links reach ``link_spacings`` median point spacings and the normals come from ``normal_spacings`` of
+   them, whichever is larger;
 2. a component is a panel when it is flat (``flat_share`` of its points within ``flat_tol`` of its least-squares
    plane), panel-sized (largest principal extent in [``min_extent``, ``max_extent``]) and not too thin;
 3. seams (``seams``, needs the full-resolution points): flush fronts — a chest of drawers, a pair of doors —
