@@ -80,8 +80,8 @@ class ArtifactHolder:
 
     def load_sync(self, path: Path | str) -> Artifact:
         loaded: Future[Any] | None = None
-        encoder = self.fusion_language in ("minilm", "both") or self.motion_intent
-        if encoder:  # the sentence encoder loads (~5 s) beside the artifact
+        needs_encoder = self.fusion_language in ("minilm", "both") or self.motion_intent
+        if needs_encoder:  # the sentence encoder loads (~5 s) beside the artifact
             from dme.language_encoder import embed_texts
 
             with ThreadPoolExecutor(1, thread_name_prefix="dme-encoder") as encoder:
