@@ -435,7 +435,7 @@ def generate_candidates(
             spacing = point_spacing(kpts, tree=tree)
             radius = cfg.panel.normal_spacings * spacing
             if radius > cfg.scales[0].radius_small:  # a sparse view: normals over enough neighbours to agree
-                small = _normals(_pcd(kpts), radius, cfg.max_nn_small, origin)
+                small = _normals(pcd, radius, cfg.max_nn_small, origin)  # the cloud of the normals step
             voxel_kept = np.full(len(down), -1, np.int64)
             voxel_kept[kidx] = np.arange(kidx.size)
             found = panel_items(

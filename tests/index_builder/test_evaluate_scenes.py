@@ -147,6 +147,19 @@ def test_split_and_limit(run_dir: dict[str, Path]) -> None:
     assert {r["object"] for r in json.loads((out / "report.json").read_text())["scenes"]} == {one}
 
 
+def test_the_motion_intent_weight_reaches_the_report(run_dir: dict[str, Path]) -> None:
+    root = run_dir["root"]
+    out = root / "intent"
+    argv = ["--artifact", str(root / "artifact"), "--scenes", str(root / "scenes"), "--out", str(out), "--no-png"]
+    assert ev.main([*argv, "--motion-intent", "4", "--model-loader", LINEAR_LOADER]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["retrieval"]["motion_intent"] == 4.0
+    plain = json.loads((run_dir["out"] / "report.json").read_text())
+    assert plain["retrieval"]["motion_intent"] == 0.0
+    with pytest.raises(SystemExit, match="--motion-intent"):
+        ev.main([*argv, "--motion-intent", "-1"])
+
+
 def test_bad_input_is_refused(run_dir: dict[str, Path], tmp_path: Path) -> None:
     root = run_dir["root"]
     with pytest.raises(FileNotFoundError, match="not a scene set"):

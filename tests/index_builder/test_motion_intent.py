@@ -161,9 +161,3 @@ def test_a_library_of_one_kind_gives_no_term(tmp_path: Path) -> None:
     a = fuse_retrieved(art, scores, ids, "close the drawer", 2.0, "bow")
     b = fuse_retrieved(art, scores, ids, "close the drawer", 2.0, "bow", motion_intent=4.0)
     np.testing.assert_array_equal(a[1], b[1])
-
-
-def test_the_cli_flag_reaches_the_retrieval() -> None:
-    from index_builder.evaluate_scenes import build_parser
-
-    assert build_parser().parse_args(["--motion-intent", "2"]).motion_intent == 2.0
