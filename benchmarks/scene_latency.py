@@ -10,6 +10,11 @@ parsing and answer included.
     python benchmarks/scene_latency.py --artifact now=artifacts/default
     python benchmarks/scene_latency.py --artifact now=artifacts/default --url main=http://127.0.0.1:8101 \\
         --rounds 3 --json runs/scene-latency.json
+    python benchmarks/scene_latency.py --url main=... --url now=... --household-views 8   # + sparse household views
+
+``--household-views N`` also sends the first N views of the household world (seed 0: the README's example scene
+is the first; 30,000-point RealSense-like views of kitchen and home appliances, sparse after down-sampling), each
+with its first instruction; their figures are printed apart from the benchmark views'.
 
 ``--artifact NAME=DIR`` starts ``python -m service`` from this checkout on DIR; ``--url NAME=URL`` uses a server
 already running (e.g. the current main from a worktree: ``cd /tmp/main && PYTHONPATH=. python -m service
@@ -55,6 +60,27 @@ def scene_requests(scenes_dir: str, split: str, min_points: int, limit: int) -> 
     return out
 
 
+def household_requests(n: int) -> list[tuple[str, bytes, str]]:
+    """The first ``n`` household-world views (seed 0, ``dme example-scene --object K``) with their first instruction."""
+    from dme.data.synthetic import SyntheticConfig, generate
+
+    if n <= 0:
+        return []
+    ds = generate(SyntheticConfig(world="household", seed=0, n_objects=n))
+    out = []
+    for oid in sorted(ds.scenes)[:n]:
+        sc = ds.scenes[oid]
+        pair = next((p for p in ds.pairs if p.object_id == oid), None)
+        if pair is None:
+            continue
+        text = " ".join(pair.instruction.tokens)
+        query = {"instruction": text, "k": "1", "sensor_origin": ",".join(f"{v:.6f}" for v in sc.sensor_origin)}
+        out.append(
+            (f"/v1/infer?{urlencode(query)}", np.ascontiguousarray(sc.points, "<f4").tobytes(), f"household/{oid}")
+        )
+    return out
+
+
 def summary(ms: list[float]) -> dict[str, float]:
     a = np.asarray(ms)
     return {
@@ -75,6 +101,7 @@ def main() -> int:
     ap.add_argument("--min-points", type=int, default=140_000)
     ap.add_argument("--views", type=int, default=12, help="at most this many views")
     ap.add_argument("--rounds", type=int, default=3, help="every view is sent this many times to every server")
+    ap.add_argument("--household-views", type=int, default=0, help="also this many household-world views (sparse)")
     ap.add_argument("--timeout", type=float, default=120.0)
     ap.add_argument("--json", default=None, help="write the results (with every latency) to this file")
     args = ap.parse_args()
@@ -83,6 +110,10 @@ def main() -> int:
     requests = scene_requests(args.scenes, args.split, args.min_points, args.views)
     if not requests:
         raise SystemExit(f"{args.scenes}: no {args.split} view with >= {args.min_points} points (dme build-scenes)")
+    requests += household_requests(args.household_views)
+    groups = {"benchmark": [i for i, r in enumerate(requests) if not r[2].startswith("household/")]}
+    if args.household_views > 0:
+        groups["household"] = [i for i, r in enumerate(requests) if r[2].startswith("household/")]
     from service.testing import serve_in_subprocess
 
     out: dict[str, Any] = {"cpus": os.cpu_count(), "load_start": os.getloadavg()[0], "servers": {}}
@@ -100,6 +131,7 @@ def main() -> int:
         for c in clients.values():  # warm-up: first-request costs
             c.post(requests[0][0], content=requests[0][1], headers=headers).raise_for_status()
         lat: dict[str, list[float]] = {n: [] for n in names}
+        which: list[int] = []  # the request index of every latency
         errors: dict[str, int] = dict.fromkeys(names, 0)
         for r in range(args.rounds):
             for i, (path, body, _) in enumerate(requests):
@@ -111,18 +143,24 @@ def main() -> int:
                     if resp.status_code != 200:
                         errors[n] += 1
                     lat[n].append(ms)
+                which.append(i)
             print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
         for n in names:
             out["servers"][n].update(summary(lat[n]), errors=errors[n], latencies_ms=lat[n])
+            out["servers"][n]["groups"] = {
+                g: summary([ms for ms, i in zip(lat[n], which, strict=True) if i in set(idx)])
+                for g, idx in groups.items()
+            }
     out["views"] = [sid for _, _, sid in requests]
     out["points"] = [len(b) // 12 for _, b, _ in requests]
     out["load_end"] = os.getloadavg()[0]
-    for n in names:
-        s = out["servers"][n]
-        print(
-            f"{n:<10} median {s['median_ms']:7.1f}  p90 {s['p90_ms']:7.1f}  max {s['max_ms']:7.1f}  "
-            f"mean {s['mean_ms']:7.1f} ms  (n {s['n']}, errors {s['errors']})"
-        )
+    for g in groups:
+        for n in names:
+            s = out["servers"][n]["groups"][g]
+            print(
+                f"{g:<10} {n:<10} median {s['median_ms']:7.1f}  p90 {s['p90_ms']:7.1f}  max {s['max_ms']:7.1f}  "
+                f"mean {s['mean_ms']:7.1f} ms  (n {s['n']}, errors {out['servers'][n]['errors']} in all)"
+            )
     print(
         f"# {len(requests)} views of {min(out['points']):,}-{max(out['points']):,} points, {out['cpus']} CPUs, "
         f"load {out['load_start']:.2f} -> {out['load_end']:.2f}"

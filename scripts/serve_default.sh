@@ -5,7 +5,8 @@
 # Steps (each skipped when its output exists): the shipped checkpoint dme/weights/default (DME_DEFAULT_CHECKPOINT
 # overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
 # → `dme build-index` with the household world's demonstrations as the library and the synthetic world's training
-# segments for the part ranking, the request scenes also cut into panel candidates (drawer fronts, doors; docs/results.md,
+# segments for the part ranking, the request scenes also cut into panel candidates (drawer fronts, doors) and their
+# Difference-of-Normals radii widened in sparse views (don_spacings=3; docs/results.md,
 # "Scene path") → artifacts/default (published atomically) → uvicorn
 # with language fusion and the motion-intent term on (DME_LANG_FUSION=4, DME_FUSION_LANGUAGE=minilm,
 # DME_MOTION_INTENT=4 unless set). DME_DTW_MATRIX_MAX=0 builds
@@ -34,7 +35,8 @@ else
   WARM=$!
   log "building the index → $ART"
   "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset household --segments-dataset synthetic \
-    --scene-segmentation panels=true --dtw-matrix-max "${DME_DTW_MATRIX_MAX:-5000}" --out "$ART"
+    --scene-segmentation panels=true --scene-segmentation don_spacings=3 \
+    --dtw-matrix-max "${DME_DTW_MATRIX_MAX:-5000}" --out "$ART"
   wait "$WARM" || log "kernel warm-up failed (the service compiles them itself)"
 fi
 

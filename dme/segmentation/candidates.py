@@ -16,7 +16,10 @@ Pipeline (Open3D where it has the operation, numpy for what it lacks):
    when it is big and the rest of the scene lies on its sensor side (so the appliance's own panels stay; see
    :func:`remove_dominant_planes`);
 3. normals at a small and a large radius (Open3D ``estimate_normals``), oriented towards the sensor
-   (``orient_normals_towards_camera_location``);
+   (``orient_normals_towards_camera_location``); with ``don_spacings`` > 0, a scale whose small radius spans fewer
+   median point spacings than that (a sparse view: a kitchen unit in a 30k-point cloud) has its radii and
+   clustering distance scaled up until it does (:func:`sparse_scales`), so its normals do not follow the noise
+   (when the wider radii find no part at all, the fixed ones are used instead);
 4. Difference of Normals Δn̂ = (n̂_s − n̂_l)/2 (Ioannou et al. 2012); points with ‖Δn̂‖ > threshold are kept;
 5. Euclidean clustering = Open3D ``cluster_dbscan(eps, min_points=1)`` + our own min/max cluster sizes;
 6. completion: DoN lights the rims and sides of a part, not always its flat top, so each cluster is completed with the
@@ -39,7 +42,7 @@ import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import open3d as o3d
@@ -94,6 +97,9 @@ class SegmentationConfig:
         ScaleParams(radius_small=0.010, radius_large=0.040, don_threshold=0.20, cluster_eps=0.009),
         ScaleParams(radius_small=0.016, radius_large=0.070, don_threshold=0.15, cluster_eps=0.013),
     )
+    # sparse views: each scale's radii and clustering distance grow so the small radius spans at least
+    # don_spacings median point spacings (normals over too few neighbours follow the depth noise); 0 = fixed
+    don_spacings: float = 0.0
     max_nn_small: int = 30
     max_nn_large: int = 60
     large_cells: float = 4.0  # large-radius normals are estimated on cells of radius_large / large_cells
@@ -366,6 +372,12 @@ def generate_candidates(
     kpts = down[kidx]
     if kidx.size < cfg.min_cluster_points:
         return SegmentationResult([], origin, down.astype(np.float32), down_index, kept, t)
+    tree = cKDTree(kpts)
+    spacing = point_spacing(kpts, tree=tree)
+    widened = cfg.don_spacings > 0 and sparse_scales(cfg.scales, cfg.don_spacings * spacing) != cfg.scales
+    given = cfg
+    if widened:
+        cfg = replace(cfg, scales=sparse_scales(cfg.scales, cfg.don_spacings * spacing))
 
     with _timed(t, "normals"):
         pcd = _pcd(kpts)
@@ -381,7 +393,6 @@ def generate_candidates(
                 normals[s.radius_large] = _normals(_pcd(coarse), s.radius_large, cfg.max_nn_large, origin)[cmap]
     with _timed(t, "don"):
         dons = [np.linalg.norm(normals[s.radius_small] - normals[s.radius_large], axis=1) / 2 for s in cfg.scales]
-    tree = cKDTree(kpts)
     completed: list[_Item] = []
     for si, (s, don) in enumerate(zip(cfg.scales, dons, strict=True)):
         ns, nl = normals[s.radius_small], normals[s.radius_large]
@@ -408,6 +419,8 @@ def generate_candidates(
         completed += first
     with _timed(t, "completion"):
         completed = _deduplicate(completed, cfg.dedup_iou)
+    if widened and not completed:  # the wider radii smoothed every part away: the fixed ones rather than nothing
+        return generate_candidates(points, sensor_origin, replace(given, don_spacings=0.0), timings)
     if cfg.region_grow:
         with _timed(t, "region_grow"):
             eps = {si: s.cluster_eps for si, s in enumerate(cfg.scales)}
@@ -432,7 +445,6 @@ def generate_candidates(
     if cfg.panels:
         with _timed(t, "panels"):
             small = normals[cfg.scales[0].radius_small]
-            spacing = point_spacing(kpts, tree=tree)
             radius = cfg.panel.normal_spacings * spacing
             if radius > cfg.scales[0].radius_small:  # a sparse view: normals over enough neighbours to agree
                 small = _normals(pcd, radius, cfg.max_nn_small, origin)  # the cloud of the normals step
@@ -454,6 +466,17 @@ def generate_candidates(
             frame = part_frame(cpts, body_n, origin, offset, cfg.up, cfg.user_right)
             candidates.append(Candidate(rows, cpts, frame, body_n, si, kidx[grown], panel=si == len(cfg.scales)))
     return SegmentationResult(candidates, origin, down.astype(np.float32), down_index, kept, t)
+
+
+def sparse_scales(scales: tuple[ScaleParams, ...], min_radius: float) -> tuple[ScaleParams, ...]:
+    """Each scale whose small radius is under ``min_radius`` scaled up (radii and clustering distance alike) so
+    that it is ``min_radius``; the others as they are."""
+    out = []
+    for s in scales:
+        f = min_radius / s.radius_small
+        wider = ScaleParams(f * s.radius_small, f * s.radius_large, s.don_threshold, f * s.cluster_eps)
+        out.append(s if f <= 1.0 else wider)
+    return tuple(out)
 
 
 def _noise_patch(kpts: np.ndarray, item: _Item, origin: np.ndarray, cfg: SegmentationConfig) -> bool:

@@ -145,3 +145,76 @@ def test_noise_patches_are_not_candidates() -> None:
     raised = np.concatenate([kpts, patch + np.array([0.0, -1.5 * sigma, 0.0])])  # ≈ 1.3 σ above the surface
     assert not _noise_patch(raised, (0, np.arange(400, 600), n, surface), origin, cfg)
     assert _noise_patch(raised, (0, np.arange(400, 600), n, surface), origin, replace(cfg, patch_noise_k=2.0))
+
+
+def test_sparse_scales_reach_the_minimum_radius() -> None:
+    from dme.segmentation.candidates import ScaleParams, sparse_scales
+
+    scales = (ScaleParams(0.010, 0.040, 0.2, 0.009), ScaleParams(0.016, 0.070, 0.15, 0.013))
+    assert sparse_scales(scales, 0.009) == scales  # a dense view keeps them
+    small, large = sparse_scales(scales, 0.012)
+    assert small == ScaleParams(pytest.approx(0.012), pytest.approx(0.048), 0.2, pytest.approx(0.0108))
+    assert large == scales[1]  # already wider than the minimum
+
+
+SPARSE_SENSOR = np.array([0.1, -1.0, 0.6])
+
+
+def _sparse_face_with(
+    knob_size: tuple[float, float, float],
+    half_width: float = 0.35,
+    rows: tuple[float, float] = (0.0, 0.9),
+    sides: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(points, knob mask): a face (x within ±``half_width``, z in ``rows``) about 1 m from the sensor sampled every
+    5.5 mm with RealSense-like noise along the rays (σ = 2.5 mm · r²; a kitchen unit in a 30k-point view) and a
+    box-shaped knob of ``knob_size`` (width, height, depth out of the face) at z = 0.4 m: its front and, with
+    ``sides``, its left and right sides."""
+    w, h, d = knob_size
+    step = 0.0055
+    xs, zs = np.meshgrid(np.arange(-half_width, half_width, step), np.arange(*rows, step), indexing="ij")
+    face = np.stack([xs.ravel(), np.zeros(xs.size), zs.ravel()], axis=1)
+    front = np.meshgrid(np.arange(-w / 2, w / 2, step), np.arange(0.4, 0.4 + h, step), indexing="ij")
+    side = np.meshgrid(np.arange(-d, 0.0, step), np.arange(0.4, 0.4 + h, step), indexing="ij")
+    knob = np.concatenate(
+        [np.stack([front[0].ravel(), np.full(front[0].size, -d), front[1].ravel()], axis=1)]
+        + [np.stack([np.full(side[0].size, x), side[0].ravel(), side[1].ravel()], axis=1) for x in (-w / 2, w / 2)]
+        * sides
+    )
+    rng = np.random.default_rng(0)
+    pts = np.concatenate([face, knob])
+    ray = pts - SPARSE_SENSOR
+    r = np.linalg.norm(ray, axis=1)
+    pts += ray / r[:, None] * rng.normal(scale=0.0025 * r**2)[:, None]
+    return pts, np.arange(len(pts)) >= len(face)
+
+
+def test_sparse_view_has_no_noise_candidates() -> None:
+    """On a sparse face small-radius normals over a handful of neighbours follow the noise and DoN fires all over
+    it; radii of at least 3 spacings (SegmentationConfig.don_spacings) leave the 5 cm knob and hardly anything else."""
+    pts, is_knob = _sparse_face_with((0.05, 0.05, 0.035))
+    origin = SPARSE_SENSOR
+    cfg = SegmentationConfig(remove_planes=False, max_points=len(pts))
+    fixed = generate_candidates(pts, origin, cfg).candidates
+    adapted = generate_candidates(pts, origin, replace(cfg, don_spacings=3.0)).candidates
+    assert len(fixed) > 30  # noise
+    assert len(adapted) <= 5
+    assert max(candidate_iou(c.indices, is_knob) for c in adapted) >= 0.7
+
+
+def test_sparse_view_falls_back_to_the_fixed_radii() -> None:
+    """A 3 cm plate standing 2 cm out of the sparse face, its sides unseen: the widened radii smooth it away (no
+    candidate at all), so the fixed radii are used, and they find it."""
+    from dme.segmentation.candidates import sparse_scales
+    from dme.segmentation.panels import point_spacing
+
+    pts, is_button = _sparse_face_with((0.03, 0.03, 0.02), half_width=0.2, rows=(0.2, 0.6), sides=False)
+    cfg = SegmentationConfig(remove_planes=False, max_points=len(pts))
+    spacing = point_spacing(voxel_downsample(pts, cfg.voxel_size)[0])
+    wide = replace(cfg, scales=sparse_scales(cfg.scales, 3.0 * spacing))
+    assert wide.scales != cfg.scales
+    assert generate_candidates(pts, SPARSE_SENSOR, wide).candidates == []  # the widened radii alone
+    fixed = generate_candidates(pts, SPARSE_SENSOR, cfg).candidates
+    adapted = generate_candidates(pts, SPARSE_SENSOR, replace(cfg, don_spacings=3.0)).candidates
+    assert len(adapted) == len(fixed)
+    assert max(candidate_iou(c.indices, is_button) for c in adapted) >= 0.9
