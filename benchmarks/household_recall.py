@@ -1,13 +1,15 @@
 """Candidate recall on the household world's labelled views (the training world: drawers, doors, knobs, taps,
 windows in RealSense-like 30k-point clouds), per part category, for an artifact's request-scene segmentation and
-for variants of its panel settings.
+for variants of its settings; with ``--rank`` also the ranking of the views' instructions.
 
     python benchmarks/household_recall.py --artifact artifacts/default --objects 60 --seed 7
     python benchmarks/household_recall.py --variant fixed=link_spacings=0,normal_spacings=0
     python benchmarks/household_recall.py --rank --variant fixed=don_spacings=0   # + ranking of its instructions
+    python benchmarks/household_recall.py --rank --ranking face_size_power=0      # a ranking constant changed
 
 With ``--rank``, each view's instructions are also ranked (the artifact's segment database, as the service ranks
-them) and the share of instructions with a candidate and with a right choice (IoU ≥ 0.5) is printed.
+them) and the share of instructions with a candidate and with a right choice (IoU ≥ 0.5) is printed, overall and
+per part category; ``--ranking KEY=VALUE`` changes a RankingConfig field for it.
 Recall = share of the parts seen with at least ``--min-points`` points whose best candidate has IoU ≥ 0.5.
 Prints a line per variant; ``--variant NAME=KEY=VALUE,...`` overrides fields of the segmentation
 (a SegmentationConfig field, e.g. ``don_spacings``, or else one of its PanelConfig).
@@ -37,9 +39,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--min-points", type=int, default=150)
     ap.add_argument("--rank", action="store_true", help="also rank each view's instructions (the artifact's ranking)")
+    ap.add_argument("--ranking", action="append", default=[], help="KEY=VALUE: a RankingConfig field for --rank")
     ap.add_argument("--variant", action="append", default=[], help="NAME=KEY=VALUE,... (segmentation or panel fields)")
     args = ap.parse_args()
     db = scene_path.load_scene_artifact(args.artifact).segments
+    if args.ranking:
+        fields = {k: float(x) for k, x in (kv.split("=") for kv in args.ranking)}
+        db.config = replace(db.config, **fields)
     seg = replace(db.segmentation, threads=2)
     variants = {"served": seg}
     for v in args.variant:
@@ -59,6 +65,7 @@ def main() -> None:
         hits: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0])
         counts, secs, rank_secs = [], [], []
         ranked = np.zeros(3, np.int64)  # instructions, with a candidate (IoU ≥ 0.5), choosing one
+        by_cat: dict[str, np.ndarray] = collections.defaultdict(lambda: np.zeros(3, np.int64))
         for oid, sc in ds.scenes.items():
             t0 = time.perf_counter()
             cands = generate_candidates(sc.points, sc.sensor_origin, replace(cfg, max_points=len(sc.points))).candidates
@@ -79,7 +86,9 @@ def main() -> None:
                 rank_secs.append(time.perf_counter() - t0)
                 for (label, _), (ci, _) in zip(asked[oid], picks, strict=True):
                     ious = [candidate_iou(c.indices, sc.labels == label) for c in cands]
-                    ranked += [1, max(ious, default=0.0) >= 0.5, bool(cands) and ious[ci] >= 0.5]
+                    row = [1, max(ious, default=0.0) >= 0.5, bool(cands) and ious[ci] >= 0.5]
+                    ranked += row
+                    by_cat[category.get((oid, sc.part_names[label]), sc.part_names[label])] += row
         n, k = np.array(list(hits.values())).sum(axis=0)
         shown = " ".join(f"{c} {hits[c][1]}/{hits[c][0]}" for c in SHOWN if c in hits)
         print(f"{name}: recall {k}/{n} = {100 * k / n:.1f} % | {shown} | median {np.median(counts):.0f} candidates, "
@@ -88,6 +97,8 @@ def main() -> None:
             m, r, c = ranked
             print(f"  {m} instructions: a candidate for {100 * r / m:.1f} %, ranking {100 * c / m:.1f} %; ranking "
                   f"{1000 * np.median(rank_secs):.0f} ms per view", flush=True)  # fmt: skip
+            cats = " ".join(f"{c} {by_cat[c][2]}/{by_cat[c][1]}/{by_cat[c][0]}" for c in SHOWN if c in by_cat)
+            print(f"  right / with a candidate / instructions: {cats}", flush=True)
 
 
 if __name__ == "__main__":

@@ -38,6 +38,11 @@ class RankingConfig:
     # 1 − kind_weight when the named kind has any candidate; 0 = off (the paper); it only acts where the segmentation
     # makes panels (SegmentationConfig.panels)
     kind_weight: float = 1.0
+    # a face named without location words ("open the door", "close the drawer") is taken to be the biggest of its
+    # kind: the face candidates' ψ is scaled by (area / the largest face candidate's area)^face_size_power (area =
+    # the product of the two largest principal extents); 0 = off (the paper). Location words ("the top drawer"), or
+    # a pointed point, choose among faces instead (:func:`dme.segmentation.scoring.face_size_preference`)
+    face_size_power: float = 2.0
     language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
 
     def __post_init__(self) -> None:
@@ -45,4 +50,5 @@ class RankingConfig:
             raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
 
 
-PAPER_RANKING = RankingConfig(spatial_weight=0.0, kind_weight=0.0)  # the paper's ψ (no location or kind words)
+# the paper's ψ (no location, kind or face-size term)
+PAPER_RANKING = RankingConfig(spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0)

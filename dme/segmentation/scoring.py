@@ -25,6 +25,10 @@ multiplier, are ours (below).
   (from the view direction) or up, and scaled by 1 − λ + λ·(position preference). Without such words, or when a
   pointed point is given (it says where more precisely; ordering the overlapping candidates of the pointed part by
   position only picks sub-segments: with simulated pointing the words lower ranking given segmentation), s = 1.
+* face size (ours; ``face_size_power`` > 0, :func:`face_size_preference`): an instruction that names a face and no
+  location ("open the fridge door") is taken to mean the biggest face: the face candidates' ψ is scaled by
+  (area / the largest one's)^``face_size_power``; with location words ("the top drawer") or a pointed point the
+  faces compete on position instead.
 * size (:mod:`.size`, ours; ``size_sigma`` > 0): every grid cosine is multiplied by the size similarity of the
   candidate's principal extents to the segment's, so a housing or a door does not match a button's grid.
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
@@ -55,7 +59,7 @@ from dme.segmentation.part_words import face_is_level, part_kind
 from dme.segmentation.scene_features import candidate_features
 from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.size import extents_of, size_similarity
-from dme.segmentation.spatial import spatial_preference
+from dme.segmentation.spatial import location_terms, spatial_preference
 
 _COS_45 = float(np.cos(np.radians(45.0)))
 
@@ -110,6 +114,11 @@ def score_candidates(
     score = psi_feat**cfg.feat_power * (psi_pc + cfg.lang_weight * psi_lang) * pointing
     if cfg.kind_weight > 0:
         score = score * kind_preference(candidates, instruction_tokens, cfg.kind_weight)
+    if cfg.face_size_power > 0 and pointed is None:
+        if extents is None and needs_face_size(instruction_tokens):
+            extents = extents_of([c.points for c in candidates])  # type: ignore[attr-defined]
+        if extents is not None:
+            score = score * face_size_preference(candidates, instruction_tokens, extents, cfg.face_size_power)
     spatial = np.ones(n)
     if cfg.spatial_weight > 0 and pointed is None:  # a pointed point says where more precisely than words
         origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
@@ -144,6 +153,31 @@ def kind_preference(candidates: Sequence[object], instruction_tokens: Sequence[s
     right = kind_mask(candidates, instruction_tokens)
     if right is not None:
         out[~right] = 1.0 - weight
+    return out
+
+
+def needs_face_size(instruction_tokens: Sequence[str]) -> bool:
+    """Whether :func:`face_size_preference` can act: the words name a face and no location."""
+    return part_kind(instruction_tokens) == "face" and not location_terms(instruction_tokens)
+
+
+def face_size_preference(
+    candidates: Sequence[object], instruction_tokens: Sequence[str], extents: np.ndarray, power: float
+) -> np.ndarray:
+    """(C,) for an instruction that names a face and no location ("open the door"): each candidate of the face kind
+    (:func:`kind_mask`) scaled by (area / the largest such area)^``power``, area = the product of its two largest
+    principal extents (``extents``, (C, 3)), so the biggest face wins unless the other terms say otherwise; ones
+    otherwise (a feature, no kind noun, location words — they choose among faces —, no face candidate)."""
+    out = np.ones(len(candidates))
+    if not needs_face_size(instruction_tokens):
+        return out
+    right = kind_mask(candidates, instruction_tokens)
+    if right is None:
+        return out
+    area = np.asarray(extents, np.float64)[:, 0] * np.asarray(extents, np.float64)[:, 1]
+    top = float(area[right].max())
+    if top > 0:
+        out[right] = np.clip(area[right] / top, 1e-3, 1.0) ** power
     return out
 
 
@@ -193,7 +227,8 @@ def step_probabilities(
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     feats = candidate_features(scene_points, candidates, origin)
     sized = db.config.size_sigma > 0 and db.extents is not None
-    ext = extents_of([c.points for c in candidates]) if sized else None  # type: ignore[attr-defined]
+    faces = db.config.face_size_power > 0 and any(needs_face_size(t) for t in steps_tokens)
+    ext = extents_of([c.points for c in candidates]) if sized or faces else None  # type: ignore[attr-defined]
     probs = []
     for k, tokens in enumerate(steps_tokens):
         pt = None if pointed is None else pointed[k]

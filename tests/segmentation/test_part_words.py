@@ -1,5 +1,5 @@
-"""The part kind an instruction names (dme.segmentation.part_words) and the ranking's kind term
-(dme.segmentation.scoring.kind_preference)."""
+"""The part kind an instruction names (dme.segmentation.part_words) and the ranking's kind and face-size terms
+(dme.segmentation.scoring.kind_preference, face_size_preference)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 
 from dme.language import tokenize
 from dme.segmentation.part_words import face_is_level, part_kind
-from dme.segmentation.scoring import kind_preference
+from dme.segmentation.ranking_config import PAPER_RANKING, RankingConfig
+from dme.segmentation.scoring import face_size_preference, kind_preference
 
 
 @pytest.mark.parametrize(
@@ -71,3 +72,40 @@ def test_kind_preference_is_neutral_when_no_candidate_has_the_kind() -> None:
     np.testing.assert_allclose(kind_preference([FEATURE, FEATURE], tokenize("open the drawer"), 1.0), [1.0, 1.0])
     np.testing.assert_allclose(kind_preference([LEVEL_PANEL], tokenize("open the drawer"), 1.0), [1.0])
     assert kind_preference([], tokenize("open the drawer"), 1.0).shape == (0,)
+
+
+SMALL_PANEL = _cand(True, (0.0, -1.0, 0.0))  # a drawer front beside the door
+# principal extents (m): a 40 × 60 cm door, a 40 × 15 cm drawer front, the 50 × 40 cm top, a 12 cm handle
+EXTENTS = np.array([[0.6, 0.4, 0.02], [0.4, 0.15, 0.02], [0.5, 0.4, 0.02], [0.12, 0.03, 0.03]])
+
+
+def test_face_size_prefers_the_biggest_face_without_location_words() -> None:
+    cands = [UPRIGHT_PANEL, SMALL_PANEL, LEVEL_PANEL, FEATURE]
+    out = face_size_preference(cands, tokenize("open the door"), EXTENTS, 2.0)
+    # the upright faces by (area / largest)²; the level top and the handle are not of the kind (the kind term's)
+    np.testing.assert_allclose(out, [1.0, (0.06 / 0.24) ** 2, 1.0, 1.0])
+    np.testing.assert_allclose(face_size_preference(cands, tokenize("open the door"), EXTENTS, 1.0)[1], 0.25)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "open the top drawer",  # location words choose among the faces
+        "open the second drawer from the left",
+        "pull the drawer handle",  # a feature
+        "turn on the faucet",  # no kind
+    ],
+)
+def test_face_size_is_neutral_otherwise(text: str) -> None:
+    cands = [UPRIGHT_PANEL, SMALL_PANEL, LEVEL_PANEL, FEATURE]
+    np.testing.assert_allclose(face_size_preference(cands, tokenize(text), EXTENTS, 2.0), np.ones(4))
+
+
+def test_face_size_is_neutral_without_a_face_candidate() -> None:
+    out = face_size_preference([FEATURE, FEATURE], tokenize("open the door"), EXTENTS[[3, 3]], 2.0)
+    np.testing.assert_allclose(out, [1.0, 1.0])
+
+
+def test_the_papers_ranking_has_no_face_size_term() -> None:
+    assert PAPER_RANKING.face_size_power == 0.0
+    assert RankingConfig().face_size_power == 2.0
