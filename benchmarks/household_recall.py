@@ -27,6 +27,7 @@ import numpy as np
 from dme.data.synthetic import SyntheticConfig, generate
 from dme.segmentation.candidates import SegmentationConfig, candidate_iou, generate_candidates
 from dme.segmentation.scoring import choose_parts_for_manual
+from dme.utils.cli_args import parse_key_values
 from index_builder import scene_path
 
 SHOWN = ("door", "drawer", "sliding door", "window", "handle", "knob", "switch", "tap", "mixer")
@@ -44,8 +45,7 @@ def main() -> None:
     args = ap.parse_args()
     db = scene_path.load_scene_artifact(args.artifact).segments
     if args.ranking:
-        fields = {k: float(x) for k, x in (kv.split("=") for kv in args.ranking)}
-        db.config = replace(db.config, **fields)
+        db.config = replace(db.config, **parse_key_values(args.ranking, "--ranking"))
     seg = replace(db.segmentation, threads=2)
     variants = {"served": seg}
     for v in args.variant:

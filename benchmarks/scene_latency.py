@@ -147,10 +147,9 @@ def main() -> int:
             print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
         for n in names:
             out["servers"][n].update(summary(lat[n]), errors=errors[n], latencies_ms=lat[n])
-            out["servers"][n]["groups"] = {
-                g: summary([ms for ms, i in zip(lat[n], which, strict=True) if i in set(idx)])
-                for g, idx in groups.items()
-            }
+            of = np.asarray(which)
+            ms_n = np.asarray(lat[n])
+            out["servers"][n]["groups"] = {g: summary(list(ms_n[np.isin(of, idx)])) for g, idx in groups.items()}
     out["views"] = [sid for _, _, sid in requests]
     out["points"] = [len(b) // 12 for _, b, _ in requests]
     out["load_end"] = os.getloadavg()[0]
