@@ -9,7 +9,11 @@ otherwise ("open the top drawer", "slide the window closed"). So:
 
 * any feature noun → ``"feature"`` (the feature is what the hand takes, even when the face is named too);
 * else any face noun → ``"face"``;
-* else (``"turn on the faucet"``, ``"switch off the burner"``) → ``None``: the words do not say.
+* else an appliance that opens by a door or lid, with a verb of opening or closing ("open the fridge", "close the
+  microwave") → ``"face"``: what opens is its door;
+* else a heat source with a verb of switching ("turn on the burner", "light the hob ring", "switch off the stove")
+  → ``"feature"``: what the hand turns is its control knob;
+* else (``"turn on the faucet"``, ``"run the hot water"``) → ``None``: the words do not say.
 
 A token within a typo of a kind noun is read as that noun (:func:`dme.spelling.correct_tokens` against the two
 lists: "drawre" is a drawer, "knbo" a knob; an English word of the sentence encoder's dictionary stays itself).
@@ -41,6 +45,15 @@ FACE_NOUNS = frozenset(
      "lid", "lids", "cover", "flap", "flaps", "hatch", "panel", "shutter", "shutters", "gate", "tray", "compartment",
      "casement", "glazing", "drawr", "dore"}
 )  # fmt: skip
+# appliances whose door or lid is what "open" / "close" moves, and the verbs that say so
+ENCLOSURE_NOUNS = frozenset(
+    {"fridge", "fridges", "refrigerator", "freezer", "microwave", "oven", "safe", "dishwasher", "cabinet", "cabinets",
+     "cupboard", "cupboards", "wardrobe", "closet", "locker", "washer", "dryer"}
+)  # fmt: skip
+OPEN_VERBS = frozenset({"open", "opened", "opening", "close", "closed", "closing", "shut", "unlatch"})
+# heat sources whose control is what "turn on" / "switch off" moves, and the verbs that say so
+HEAT_NOUNS = frozenset({"burner", "burners", "hob", "hobs", "ring", "rings", "stove", "cooktop", "cooker", "flame"})
+SWITCH_VERBS = frozenset({"on", "off", "light", "ignite", "lower", "raise", "higher", "hotter", "simmer"})
 # words that are verbs as often as feature nouns: nouns only after one of these (a determiner, an adjective, a noun
 # that names what kind: "the light switch") or after a possessive ("the door's switch")
 _VERB_LIKE = frozenset({"switch", "toggle", "key", "crank", "trigger", "latch", "wheel"})
@@ -72,6 +85,11 @@ def part_kind(tokens: Sequence[str]) -> str | None:
         return "feature"
     if any(w in FACE_NOUNS for w in words):
         return "face"
+    present = set(words)
+    if present & ENCLOSURE_NOUNS and present & OPEN_VERBS:
+        return "face"
+    if present & HEAT_NOUNS and present & SWITCH_VERBS:
+        return "feature"
     return None
 
 

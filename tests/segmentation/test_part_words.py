@@ -29,8 +29,14 @@ from dme.segmentation.scoring import face_size_preference, kind_preference
         ("press the red button", "feature"),
         ("flip the light switch", "feature"),
         ("flip the door's switch", "feature"),  # after a possessive
-        ("switch off the burner", None),  # "switch" is the verb here
-        ("could you switch the hob on", None),
+        ("switch off the burner", "feature"),  # "switch" is the verb here; a burner is switched by its knob
+        ("could you switch the hob on", "feature"),
+        ("now light the ring", "feature"),
+        ("clean the hob", None),  # no verb of switching
+        ("can you open the fridge", "face"),  # an appliance opened or closed: its door
+        ("close the microwave for me", "face"),
+        ("open the cabinet by its handle", "feature"),  # the feature still wins
+        ("turn on the oven", None),  # an appliance switched on: the words do not say which part
         ("toggle the power", None),
         ("turn on the faucet", None),
         ("latch the drawer", "face"),  # "latch" the verb (a rewording of "shut")
