@@ -53,7 +53,9 @@ ENCLOSURE_NOUNS = frozenset(
 OPEN_VERBS = frozenset({"open", "opened", "opening", "close", "closed", "closing", "shut", "unlatch"})
 # heat sources whose control is what "turn on" / "switch off" moves, and the verbs that say so
 HEAT_NOUNS = frozenset({"burner", "burners", "hob", "hobs", "ring", "rings", "stove", "cooktop", "cooker", "flame"})
-SWITCH_VERBS = frozenset({"on", "off", "light", "ignite", "lower", "raise", "higher", "hotter", "simmer"})
+SWITCH_VERBS = frozenset(
+    {"turn", "turning", "switch", "switching", "light", "ignite", "lower", "raise", "heat", "simmer", "start", "stop"}
+)  # not "on" / "off" alone: "put the pot on the stove" is no switching
 # words that are verbs as often as feature nouns: nouns only after one of these (a determiner, an adjective, a noun
 # that names what kind: "the light switch") or after a possessive ("the door's switch")
 _VERB_LIKE = frozenset({"switch", "toggle", "key", "crank", "trigger", "latch", "wheel"})

@@ -33,6 +33,7 @@ from dme.segmentation.scoring import face_size_preference, kind_preference
         ("could you switch the hob on", "feature"),
         ("now light the ring", "feature"),
         ("clean the hob", None),  # no verb of switching
+        ("put the pot on the stove", None),
         ("can you open the fridge", "face"),  # an appliance opened or closed: its door
         ("close the microwave for me", "face"),
         ("open the cabinet by its handle", "feature"),  # the feature still wins
