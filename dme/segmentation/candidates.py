@@ -374,10 +374,11 @@ def generate_candidates(
         return SegmentationResult([], origin, down.astype(np.float32), down_index, kept, t)
     tree = cKDTree(kpts)
     spacing = point_spacing(kpts, tree=tree)
-    widened = cfg.don_spacings > 0 and sparse_scales(cfg.scales, cfg.don_spacings * spacing) != cfg.scales
     given = cfg
+    wide = sparse_scales(cfg.scales, cfg.don_spacings * spacing) if cfg.don_spacings > 0 else cfg.scales
+    widened = wide != cfg.scales
     if widened:
-        cfg = replace(cfg, scales=sparse_scales(cfg.scales, cfg.don_spacings * spacing))
+        cfg = replace(cfg, scales=wide)
 
     with _timed(t, "normals"):
         pcd = _pcd(kpts)

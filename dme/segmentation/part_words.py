@@ -9,7 +9,7 @@ otherwise ("open the top drawer", "slide the window closed"). So:
 
 * any feature noun → ``"feature"`` (the feature is what the hand takes, even when the face is named too);
 * else any face noun → ``"face"``;
-* else an appliance that opens by a door or lid, with a verb of opening or closing ("open the fridge", "close the
+* else an appliance that opens by a door, with a verb of opening or closing ("open the fridge", "close the
   microwave") → ``"face"``: what opens is its door;
 * else a heat source with a verb of switching ("turn on the burner", "light the hob ring", "switch off the stove")
   → ``"feature"``: what the hand turns is its control knob;
@@ -45,7 +45,7 @@ FACE_NOUNS = frozenset(
      "lid", "lids", "cover", "flap", "flaps", "hatch", "panel", "shutter", "shutters", "gate", "tray", "compartment",
      "casement", "glazing", "drawr", "dore"}
 )  # fmt: skip
-# appliances whose door or lid is what "open" / "close" moves, and the verbs that say so
+# appliances whose door is what "open" / "close" moves, and the verbs that say so
 ENCLOSURE_NOUNS = frozenset(
     {"fridge", "fridges", "refrigerator", "freezer", "microwave", "oven", "safe", "dishwasher", "cabinet", "cabinets",
      "cupboard", "cupboards", "wardrobe", "closet", "locker", "washer", "dryer"}
