@@ -33,6 +33,10 @@ class RankingConfig:
     spatial_ratio: float = 0.3  # candidates with ψ ≥ ratio · max ψ compete on position
     # σ (log units) of the size similarity multiplying every grid cosine (:mod:`.size`); 0 = off (the paper)
     size_sigma: float = 0.0
+    # σ (log units) of the shape similarity (the extent ratios, any size: :func:`dme.segmentation.size.
+    # shape_similarity`) multiplying the grid cosines of the feature candidates (not the panels: a face is
+    # compared by its size and position); 0 = off (the paper)
+    shape_sigma: float = 0.75
     # the part's kind named by the instruction (:mod:`.part_words`: a face — drawer, door, sash — or a grasp feature —
     # handle, knob, button): candidates of the other kind (panel vs Difference-of-Normals cluster) are scaled by
     # 1 − kind_weight when the named kind has any candidate; 0 = off (the paper); it only acts where the segmentation
@@ -50,5 +54,5 @@ class RankingConfig:
             raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
 
 
-# the paper's ψ (no location, kind or face-size term)
-PAPER_RANKING = RankingConfig(spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0)
+# the paper's ψ (no location, kind, face-size or shape term)
+PAPER_RANKING = RankingConfig(spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0, shape_sigma=0.0)

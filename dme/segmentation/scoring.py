@@ -31,6 +31,11 @@ multiplier, are ours (below).
   faces compete on position instead.
 * size (:mod:`.size`, ours; ``size_sigma`` > 0): every grid cosine is multiplied by the size similarity of the
   candidate's principal extents to the segment's, so a housing or a door does not match a button's grid.
+* shape (:mod:`.size`, ours; ``shape_sigma`` > 0): the grid cosines of the feature (non-panel) candidates are
+  multiplied by the shape similarity of their extent ratios to the segment's, whatever the size: a knob (as deep as
+  it is wide) then matches the training knobs rather than a thin sliver at the edge of a face, whose occupancy grid
+  can look like a small knob's. Panels keep their cosines (the database holds no faces to compare them with; a
+  face is chosen by its size and position).
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
   chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
   k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
@@ -58,7 +63,7 @@ from dme.segmentation.grid_features import candidate_grids
 from dme.segmentation.part_words import face_is_level, part_kind
 from dme.segmentation.scene_features import candidate_features
 from dme.segmentation.segment_database import SegmentDatabase
-from dme.segmentation.size import extents_of, size_similarity
+from dme.segmentation.size import extents_of, shape_similarity, size_similarity
 from dme.segmentation.spatial import location_terms, spatial_preference
 
 _COS_45 = float(np.cos(np.radians(45.0)))
@@ -97,10 +102,9 @@ def score_candidates(
         if grids is None
         else grids
     )
-    sim = db.grid_similarities(g)
-    if db.config.size_sigma > 0 and db.extents is not None:
-        ext = extents_of([c.points for c in candidates]) if extents is None else extents  # type: ignore[attr-defined]
-        sim = sim * size_similarity(ext, db.extents, db.config.size_sigma)
+    if needs_extents(db) and db.extents is not None and extents is None:
+        extents = extents_of([c.points for c in candidates])  # type: ignore[attr-defined]
+    sim = extent_scaled(db.grid_similarities(g), candidates, db, extents)
     psi_pc, psi_lang = db.psi_from_similarities(sim, instruction_tokens)
     cents = np.stack([np.asarray(c.points, np.float64).mean(axis=0) for c in candidates])  # type: ignore[attr-defined]
     if features is None:
@@ -126,6 +130,28 @@ def score_candidates(
         spatial = spatial_preference(cents, score, instruction_tokens, origin, target, cfg)
         score = score * spatial
     return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial)
+
+
+def needs_extents(db: SegmentDatabase) -> bool:
+    """Whether the grid cosines are scaled by the candidates' extents (the size or the shape term)."""
+    return db.config.size_sigma > 0 or db.config.shape_sigma > 0
+
+
+def extent_scaled(
+    sim: np.ndarray, candidates: Sequence[object], db: SegmentDatabase, extents: np.ndarray | None
+) -> np.ndarray:
+    """The grid cosines (C, S) of ``candidates`` to the database's segments times the size similarity
+    (``size_sigma``) and, for the feature (non-panel) candidates, the shape similarity (``shape_sigma``) of their
+    principal ``extents`` (C, 3) to the segments'; unchanged when both are off or either side has no extents."""
+    if not needs_extents(db) or db.extents is None or extents is None:
+        return sim
+    if db.config.size_sigma > 0:
+        sim = sim * size_similarity(extents, db.extents, db.config.size_sigma)
+    if db.config.shape_sigma > 0:
+        shape = shape_similarity(extents, db.extents, db.config.shape_sigma)
+        shape[np.array([bool(getattr(c, "panel", False)) for c in candidates], bool)] = 1.0
+        sim = sim * shape
+    return sim
 
 
 def kind_mask(candidates: Sequence[object], instruction_tokens: Sequence[str]) -> np.ndarray | None:
@@ -226,7 +252,7 @@ def step_probabilities(
     grids = candidate_grids(candidates, threads, _rows_to_grid(candidates, steps_tokens, db))
     origin = np.zeros(3) if sensor_origin is None else np.asarray(sensor_origin, np.float64)
     feats = candidate_features(scene_points, candidates, origin)
-    sized = db.config.size_sigma > 0 and db.extents is not None
+    sized = needs_extents(db) and db.extents is not None
     faces = db.config.face_size_power > 0 and any(needs_face_size(t) for t in steps_tokens)
     ext = extents_of([c.points for c in candidates]) if sized or faces else None  # type: ignore[attr-defined]
     probs = []

@@ -6,7 +6,11 @@ of the principal-axes bounding box, largest first) do; the similarity of a candi
 ``exp(−‖log e_c − log e_s‖² / (2σ²))`` over the three extents (floored at ``MIN_EXTENT_M``, so flat faces compare
 by their outline).
 
-    from dme.segmentation.size import principal_extents, size_similarity
+The shape similarity leaves size out: it compares the ratios of the two smaller extents to the largest,
+``exp(−‖log r_c − log r_s‖² / (2σ²))`` with r = (e₂/e₁, e₃/e₁), so a knob as deep as it is wide matches a
+training knob of another size and not a thin sliver of a face.
+
+    from dme.segmentation.size import principal_extents, shape_similarity, size_similarity
 """
 
 from __future__ import annotations
@@ -40,5 +44,19 @@ def size_similarity(candidate: np.ndarray, segments: np.ndarray, sigma: float) -
     """(C, S) similarity in (0, 1] of candidate extents (C, 3) to segment extents (S, 3); σ in log units."""
     a = np.log(np.maximum(np.asarray(candidate, np.float64), MIN_EXTENT_M))
     b = np.log(np.maximum(np.asarray(segments, np.float64), MIN_EXTENT_M))
+    d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)
+    return np.exp(-d2 / (2.0 * sigma**2))
+
+
+def _log_ratios(extents: np.ndarray) -> np.ndarray:
+    e = np.log(np.maximum(np.asarray(extents, np.float64).reshape(-1, 3), MIN_EXTENT_M))
+    return e[:, 1:] - e[:, :1]
+
+
+def shape_similarity(candidate: np.ndarray, segments: np.ndarray, sigma: float) -> np.ndarray:
+    """(C, S) similarity in (0, 1] of the candidates' shapes (extents (C, 3), largest first) to the segments'
+    (S, 3): the extent ratios e₂/e₁ and e₃/e₁ compared in log units (σ); the same at any scale."""
+    a = _log_ratios(candidate)
+    b = _log_ratios(segments)
     d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)
     return np.exp(-d2 / (2.0 * sigma**2))

@@ -35,6 +35,8 @@ from dme.data.dataset import Dataset
 from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse_grids
 from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scenes import SceneSegmentation, part_index
+from dme.segmentation.scoring import extent_scaled, needs_extents
+from dme.segmentation.size import extents_of
 from dme.segmentation.spatial import spatial_preference
 from dme.segmentation.training_segments import (
     TrainingSegments,
@@ -116,7 +118,8 @@ def tune_ranking_config(
             if oid not in cand_grids:
                 continue
             ss = segs[oid]
-            g = db.grid_similarities(cand_grids[oid])
+            ext = extents_of([c.points for c in ss.candidates]) if needs_extents(db) else None
+            g = extent_scaled(db.grid_similarities(cand_grids[oid]), ss.candidates, db, ext)
             log_feat = np.log(np.maximum(db.psi_feat(feats_of[oid]), 1e-300))
             cents = np.stack([np.asarray(c.points, np.float64).mean(axis=0) for c in ss.candidates])
             origin = np.asarray(ss.scene.sensor_origin, np.float64)
