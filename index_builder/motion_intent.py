@@ -19,6 +19,12 @@ paraphrases) — to P(kind | instruction). The fused score of trajectory τ gets
 instruction) + INTENT_FLOOR)``. Libraries over :data:`INTENT_FIT_MAX` rows are fitted on an even sample of that many;
 kinds of the rows a request re-scores are computed on first use and kept. Fitted once per artifact (a few seconds
 for the default library's 2,283 trajectories; the service does it at load when ``DME_MOTION_INTENT`` > 0).
+
+A face is not pressed: when the words name a face (:func:`dme.segmentation.part_words.part_kind`: "press the
+drawer shut", "press the door closed"), ``press`` (a short travel into a button) gets probability 0 and the other
+kinds share its mass in proportion — a drawer front or a door pressed moves as a push or a slide, the reading of
+:func:`dme.motion.motion_kind`, for which a deep press is a push. The library has buttons pressed and drawers
+pushed, so the word "press" alone would pull the answer to a button's demonstration.
 The weight is chosen on the scene benchmark's val split with the fusion weight (docs/results.md); it is not in the
 paper.
 
@@ -34,7 +40,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dme.data.scene_set import MOTION_KINDS
+from dme.language import tokenize
 from dme.motion import motion_kind
+from dme.segmentation.part_words import part_kind
 from index_builder.artifact import Artifact
 from index_builder.library_language import prepare as prepare_language
 from index_builder.library_language import query_language
@@ -60,11 +68,16 @@ class _Intent:
     informative: bool = True  # False: fewer than two kinds to tell apart, the term is 0 for every row
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def log_probs(self, query: np.ndarray) -> np.ndarray:
-        """(K,) log(P(kind | query) + floor) of one language vector."""
+    def log_probs(self, query: np.ndarray, face: bool = False) -> np.ndarray:
+        """(K,) log(P(kind | query) + floor) of one language vector; ``face``: the words name a face, which is not
+        pressed (the module docstring)."""
         z = self.coef @ query + self.intercept
         p = np.exp(z - z.max())
-        return np.log(p / p.sum() + INTENT_FLOOR)
+        p = p / p.sum()
+        if face and "press" in self.kinds and len(self.kinds) > 1:
+            p[self.kinds.index("press")] = 0.0
+            p = p / p.sum() if p.sum() > 0 else p
+        return np.log(p + INTENT_FLOOR)
 
 
 def row_kind(artifact: Artifact, row: int) -> str:
@@ -112,6 +125,11 @@ def prepare(artifact: Artifact) -> _Intent:
         return _MODELS.setdefault(artifact, intent)
 
 
+def names_face(instruction: str) -> bool:
+    """Whether the words name a face (a drawer, a door, a sash) rather than a grasp feature or nothing."""
+    return part_kind(tokenize(instruction)) == "face"
+
+
 def intent_log_probs(artifact: Artifact, instruction: str, rows: np.ndarray) -> np.ndarray:
     """(len(rows),) log(P(kind of each library row's trajectory | instruction) + :data:`INTENT_FLOOR`); a row whose
     kind the classifier does not know gets the floor; all zeros when the library has fewer than two kinds (or no
@@ -119,13 +137,14 @@ def intent_log_probs(artifact: Artifact, instruction: str, rows: np.ndarray) -> 
     intent = prepare(artifact)
     if not intent.informative:
         return np.zeros(len(rows))
-    lp = np.append(intent.log_probs(query_language(artifact, instruction, INTENT_LANGUAGE)), np.log(INTENT_FLOOR))
+    lp = intent.log_probs(query_language(artifact, instruction, INTENT_LANGUAGE), names_face(instruction))
+    lp = np.append(lp, np.log(INTENT_FLOOR))
     return lp[_kinds_of(intent, artifact, np.asarray(rows, np.int64))]
 
 
 def predicted_kind(artifact: Artifact, instruction: str) -> tuple[str, float]:
     """The most likely kind of ``instruction`` and its probability (for inspection and the tests)."""
     intent = prepare(artifact)
-    lp = intent.log_probs(query_language(artifact, instruction, INTENT_LANGUAGE))
+    lp = intent.log_probs(query_language(artifact, instruction, INTENT_LANGUAGE), names_face(instruction))
     k = int(np.argmax(lp))
     return intent.kinds[k], float(np.exp(lp[k]) - INTENT_FLOOR)

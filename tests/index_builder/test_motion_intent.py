@@ -16,7 +16,14 @@ from dme.data.types import Demonstration, Instruction, Pair, Part, Trajectory
 from index_builder.artifact import Artifact, load_artifact
 from index_builder.builder import BuildConfig, build_artifact
 from index_builder.language_fusion import fuse_retrieved
-from index_builder.motion_intent import INTENT_FLOOR, intent_log_probs, predicted_kind, prepare, row_kind
+from index_builder.motion_intent import (
+    INTENT_FLOOR,
+    intent_log_probs,
+    names_face,
+    predicted_kind,
+    prepare,
+    row_kind,
+)
 from index_builder.scene_path import retrieve_numpy
 from index_builder.testing import LinearModel, load_linear_model
 
@@ -100,6 +107,22 @@ def test_the_classifier_reads_the_motion_from_the_words(artifact: Artifact) -> N
         assert got == kind, (text, got, p)
     assert predicted_kind(artifact, "close the bottom drawer")[0] == "push"  # a wording the library lacks
     assert predicted_kind(artifact, "open the bottom drawer")[0] == "pull"
+
+
+def test_a_face_is_not_pressed(artifact: Artifact) -> None:
+    """The library presses buttons only, so "press" reads as a press; a press on a face is none: its mass goes to
+    the other kinds in proportion, and a button keeps it."""
+    assert predicted_kind(artifact, "press the button")[0] == "press"
+    assert names_face("press the drawer shut") and not names_face("press the red button")
+    intent = prepare(artifact)
+    q = np.random.default_rng(1).normal(size=intent.coef.shape[1])
+    plain, face = np.exp(intent.log_probs(q)) - INTENT_FLOOR, np.exp(intent.log_probs(q, face=True)) - INTENT_FLOOR
+    i = intent.kinds.index("press")
+    assert plain[i] > 0 and abs(face[i]) < 1e-12
+    others = np.arange(len(plain)) != i
+    np.testing.assert_allclose(face[others], plain[others] / plain[others].sum(), atol=1e-12)
+    got, _ = predicted_kind(artifact, "press the drawer shut")
+    assert got != "press"
 
 
 def test_log_probs_are_of_a_distribution_over_the_kinds(artifact: Artifact) -> None:
