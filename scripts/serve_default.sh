@@ -6,7 +6,8 @@
 # overrides it; a directory without model.safetensors is trained first with `dme train --dataset synthetic --fold all`)
 # → `dme build-index` with the household world's demonstrations as the library and the synthetic world's training
 # segments for the part ranking, the request scenes also cut into panel candidates (drawer fronts, doors) and their
-# Difference-of-Normals radii widened in sparse views (don_spacings=3; docs/results.md,
+# Difference-of-Normals radii widened in sparse views (don_spacings=3), the ranking with the support of overlapping
+# candidates (overlap_support=1; docs/results.md,
 # "Scene path") → artifacts/default (published atomically) → uvicorn
 # with language fusion and the motion-intent term on (DME_LANG_FUSION=4, DME_FUSION_LANGUAGE=minilm,
 # DME_MOTION_INTENT=4 unless set). DME_DTW_MATRIX_MAX=0 builds
@@ -35,7 +36,7 @@ else
   WARM=$!
   log "building the index → $ART"
   "$PY" -m dme.cli build-index --checkpoint "$CKPT" --dataset household --segments-dataset synthetic \
-    --scene-segmentation panels=true --scene-segmentation don_spacings=3 \
+    --scene-segmentation panels=true --scene-segmentation don_spacings=3 --ranking overlap_support=1 \
     --dtw-matrix-max "${DME_DTW_MATRIX_MAX:-5000}" --out "$ART"
   wait "$WARM" || log "kernel warm-up failed (the service compiles them itself)"
 fi

@@ -47,6 +47,12 @@ class RankingConfig:
     # the product of the two largest principal extents); 0 = off (the paper). Location words ("the top drawer"), or
     # a pointed point, choose among faces instead (:func:`dme.segmentation.scoring.face_size_preference`)
     face_size_power: float = 2.0
+    # support from overlapping candidates (the multiple segmentations of one part): after every other term, each
+    # candidate's score is multiplied by 1 + overlap_support · Σ_d IoU(c, d) · score(d) / max score over the other
+    # candidates d, so a part that several scales and steps found outranks an isolated sliver; 0 = off (the paper,
+    # and the default: on the clean synthetic scenes a box's faces are found at several scales and a small part
+    # once, and Table II's ranking falls 65.2 → 62.3 %; the default artifact, for real sensor views, sets 1)
+    overlap_support: float = 0.0
     language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
 
     def __post_init__(self) -> None:
@@ -54,5 +60,7 @@ class RankingConfig:
             raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
 
 
-# the paper's ψ (no location, kind, face-size or shape term)
-PAPER_RANKING = RankingConfig(spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0, shape_sigma=0.0)
+# the paper's ψ (no location, kind, face-size, shape or overlap term)
+PAPER_RANKING = RankingConfig(
+    spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0, shape_sigma=0.0, overlap_support=0.0
+)

@@ -36,6 +36,13 @@ multiplier, are ours (below).
   it is wide) then matches the training knobs rather than a thin sliver at the edge of a face, whose occupancy grid
   can look like a small knob's. Panels keep their cosines (the database holds no faces to compare them with; a
   face is chosen by its size and position).
+* overlap support (ours; ``overlap_support`` = α > 0, :func:`candidate_overlaps`): last, each candidate's score is
+  multiplied by 1 + α · Σ_d IoU(c, d) · score(d) / max score over the other candidates d. The segmentation finds a
+  real part several times (Difference-of-Normals scales, panels, seams) and a sliver or a noise cluster once; a
+  part's candidates so support each other, among the scores that already include the location words (applied
+  before them, the support of a drawer's neighbours outweighed "the middle drawer" in an offline check of the val
+  candidates). A surface that is no part but is found at several scales gains too; the other terms must keep it
+  below the part.
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
   chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
   k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
@@ -61,6 +68,7 @@ from scipy.optimize import linear_sum_assignment
 from dme.segmentation.frames import UP
 from dme.segmentation.grid_features import candidate_grids
 from dme.segmentation.part_words import face_is_level, part_kind
+from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scene_features import candidate_features
 from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.size import extents_of, shape_similarity, size_similarity
@@ -79,6 +87,7 @@ class RankingTerms:
     psi_feat: np.ndarray
     pointing: np.ndarray
     spatial: np.ndarray | None = None  # the location-word multiplier (ones when unused)
+    support: np.ndarray | None = None  # what the overlapping candidates added to the score (zeros when unused)
 
 
 def score_candidates(
@@ -91,8 +100,10 @@ def score_candidates(
     grids: sparse.csr_matrix | None = None,
     features: np.ndarray | None = None,
     extents: np.ndarray | None = None,
+    overlaps: np.ndarray | None = None,
 ) -> RankingTerms:
-    """ψ and its terms for every candidate (see the module docstring)."""
+    """ψ and its terms for every candidate (see the module docstring); ``grids``, ``features``, ``extents`` and
+    ``overlaps`` (:func:`candidate_overlaps`): computed here when not given."""
     n = len(candidates)
     if n == 0:
         z = np.zeros(0)
@@ -129,7 +140,38 @@ def score_candidates(
         target = np.asarray(scene_points, np.float64).mean(axis=0)
         spatial = spatial_preference(cents, score, instruction_tokens, origin, target, cfg)
         score = score * spatial
-    return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial)
+    support = np.zeros(n)
+    if cfg.overlap_support > 0 and n > 1:
+        support = overlap_support(score, candidate_overlaps(candidates) if overlaps is None else overlaps, cfg)
+        score = score + support
+    return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial, support)
+
+
+def candidate_overlaps(candidates: Sequence[object]) -> np.ndarray:
+    """(C, C) IoU of every two candidates' input rows (``indices``, unique per candidate), 0 on the diagonal."""
+    n = len(candidates)
+    idx = [np.asarray(c.indices, np.int64) for c in candidates]  # type: ignore[attr-defined]
+    sizes = np.array([i.size for i in idx], np.float64)
+    if n == 0 or not sizes.any():
+        return np.zeros((n, n))
+    cols = np.concatenate(idx)
+    rows = np.repeat(np.arange(n), sizes.astype(np.int64))
+    a = sparse.csr_matrix((np.ones(cols.size, np.float32), (rows, cols)), shape=(n, int(cols.max()) + 1))
+    inter = np.asarray((a @ a.T).todense(), np.float64)
+    union = sizes[:, None] + sizes[None, :] - inter
+    iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+    np.fill_diagonal(iou, 0.0)
+    return iou
+
+
+def overlap_support(scores: np.ndarray, overlaps: np.ndarray, config: RankingConfig) -> np.ndarray:
+    """(C,) what each candidate's overlapping candidates add to its score: score(c) · α · Σ_d IoU(c, d) ·
+    score(d) / max score (a candidate scored 0, e.g. of the kind the words exclude, gains nothing)."""
+    s = np.asarray(scores, np.float64)
+    top = float(s.max()) if s.size else 0.0
+    if top <= 0:
+        return np.zeros_like(s)
+    return s * float(config.overlap_support) * (np.asarray(overlaps, np.float64) @ s) / top
 
 
 def needs_extents(db: SegmentDatabase) -> bool:
@@ -255,10 +297,11 @@ def step_probabilities(
     sized = needs_extents(db) and db.extents is not None
     faces = db.config.face_size_power > 0 and any(needs_face_size(t) for t in steps_tokens)
     ext = extents_of([c.points for c in candidates]) if sized or faces else None  # type: ignore[attr-defined]
+    overlaps = candidate_overlaps(candidates) if db.config.overlap_support > 0 else None
     probs = []
     for k, tokens in enumerate(steps_tokens):
         pt = None if pointed is None else pointed[k]
-        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext).score
+        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext, overlaps).score
         s = np.maximum(s, 0.0)
         total = float(s.sum())
         probs.append(s / total if total > 0 else np.full(len(s), 1.0 / len(s)))

@@ -14,6 +14,8 @@ other groups, and a pair counts as a success when its top candidate has IoU ≥ 
   (ψ_pc is linear in β, so each k_p needs one nearest-segment pass per pair);
 * stage 2: ``spatial_weight`` × ``spatial_ratio`` (the location words) for the stage-1 winner.
 
+Both stages score with the base configuration's overlap support (``overlap_support``, applied last).
+
 Ties keep the earlier grid entry; the grids list the base configuration's values first. The result is a copy of
 the base :class:`~.ranking_config.RankingConfig` with the chosen values and ``info`` (successes per entry, groups,
 pairs).
@@ -35,7 +37,7 @@ from dme.data.dataset import Dataset
 from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse_grids
 from dme.segmentation.ranking_config import RankingConfig
 from dme.segmentation.scenes import SceneSegmentation, part_index
-from dme.segmentation.scoring import extent_scaled, needs_extents
+from dme.segmentation.scoring import candidate_overlaps, extent_scaled, needs_extents, overlap_support
 from dme.segmentation.size import extents_of
 from dme.segmentation.spatial import spatial_preference
 from dme.segmentation.training_segments import (
@@ -76,16 +78,21 @@ class _PairTerms:
     origin: np.ndarray
     target: np.ndarray
     tokens: tuple[str, ...]
+    overlaps: np.ndarray  # (C, C) candidate IoUs (:func:`.scoring.candidate_overlaps`)
 
     def score(self, k_p: int, beta: float, nm: float, feat_power: float, lang_weight: float) -> np.ndarray:
         a, b, c = self.parts[k_p]
         return np.exp(feat_power * self.log_feat) * (a + beta * b + nm * c + lang_weight * self.psi_lang)
 
+    def supported(self, s: np.ndarray, c: RankingConfig) -> np.ndarray:
+        """``s`` with the overlap support of ``c`` (applied last, as in :func:`.scoring.score_candidates`)."""
+        return s + overlap_support(s, self.overlaps, c) if c.overlap_support > 0 and len(s) > 1 else s
+
 
 def _successes(terms: list[_PairTerms], c: RankingConfig) -> int:
     """Pairs whose top candidate under ``c`` (without the location words) is right."""
     args = (c.k_p, c.beta, c.non_manipulable_value, c.feat_power, c.lang_weight)
-    return sum(bool(t.ok[int(np.argmax(t.score(*args)))]) for t in terms)
+    return sum(bool(t.ok[int(np.argmax(t.supported(t.score(*args), c)))]) for t in terms)
 
 
 def tune_ranking_config(
@@ -124,6 +131,7 @@ def tune_ranking_config(
             cents = np.stack([np.asarray(c.points, np.float64).mean(axis=0) for c in ss.candidates])
             origin = np.asarray(ss.scene.sensor_origin, np.float64)
             target = np.asarray(ss.scene.points, np.float64).mean(axis=0)
+            overlaps = candidate_overlaps(ss.candidates) if cfg0.overlap_support > 0 else np.zeros((0, 0))
             for p in ds.pairs_of_objects({oid}):
                 k = part_index(ss.scene, p)
                 if k < 0:
@@ -134,7 +142,7 @@ def tune_ranking_config(
                 terms.append(
                     _PairTerms(
                         parts, db.psi_lang_from(g, lsim, cfg0.k_l), log_feat, ss.iou[:, k] >= 0.5, cents, origin,
-                        target, tuple(p.instruction.tokens),
+                        target, tuple(p.instruction.tokens), overlaps,
                     )
                 )  # fmt: skip
     info: dict[str, Any] = {"groups": len(groups), "pairs": len(terms)}
@@ -144,7 +152,10 @@ def tune_ranking_config(
     stage1 = list(itertools.product(gr.k_p, gr.beta, gr.feat_power, gr.lang_weight))
     wins1 = np.zeros(len(stage1), np.int64)
     for i, (kp, beta, fp, lw) in enumerate(stage1):
-        wins1[i] = sum(bool(t.ok[int(np.argmax(t.score(kp, beta, cfg0.non_manipulable_value, fp, lw)))]) for t in terms)
+        wins1[i] = sum(
+            bool(t.ok[int(np.argmax(t.supported(t.score(kp, beta, cfg0.non_manipulable_value, fp, lw), cfg0)))])
+            for t in terms
+        )
     kp, beta, fp, lw = stage1[int(np.argmax(wins1))]
     cfg1 = replace(cfg0, k_p=kp, beta=beta, feat_power=fp, lang_weight=lw)
     stage2 = [(0.0, cfg0.spatial_ratio)] + [
@@ -156,7 +167,7 @@ def tune_ranking_config(
         c = replace(cfg1, spatial_weight=w, spatial_ratio=r)
         for t, s in zip(terms, scores, strict=True):
             m = spatial_preference(t.centroids, s, t.tokens, t.origin, t.target, c) if w > 0 else 1.0
-            wins2[j] += bool(t.ok[int(np.argmax(s * m))])
+            wins2[j] += bool(t.ok[int(np.argmax(t.supported(s * m, c)))])
     w, r = stage2[int(np.argmax(wins2))]
     out = replace(cfg1, spatial_weight=w, spatial_ratio=r)
     info.update(

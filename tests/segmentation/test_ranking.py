@@ -13,8 +13,16 @@ from dme.grids_reference import block_average, full_grid
 from dme.language import tokenize
 from dme.segmentation.candidates import SegmentationConfig
 from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse_grids
+from dme.segmentation.ranking_config import PAPER_RANKING, RankingConfig
 from dme.segmentation.scenes import SceneSegmentation, segment_scene
-from dme.segmentation.scoring import choose_parts_for_manual, rank_candidates, score_candidates, step_probabilities
+from dme.segmentation.scoring import (
+    candidate_overlaps,
+    choose_parts_for_manual,
+    overlap_support,
+    rank_candidates,
+    score_candidates,
+    step_probabilities,
+)
 from dme.segmentation.segment_database import SegmentDatabase
 from dme.segmentation.toy import toy_scene
 
@@ -157,3 +165,41 @@ def test_database_keeps_the_segmentation_it_was_built_with(tmp_path: Path) -> No
     np.savez_compressed(tmp_path / "old.npz", **arrays)
     old = SegmentDatabase.load(tmp_path / "old.npz").segmentation
     assert old is not None and old.plane_noise_1m == 0.0 and SegmentationConfig().plane_noise_1m > 0
+
+
+def test_candidate_overlaps_against_sets(train_and_test: tuple[SceneSegmentation, SceneSegmentation]) -> None:
+    cands = train_and_test[1].candidates
+    got = candidate_overlaps(cands)
+    sets = [set(c.indices.tolist()) for c in cands]
+    for a in range(len(cands)):
+        for b in range(len(cands)):
+            want = 0.0 if a == b else len(sets[a] & sets[b]) / len(sets[a] | sets[b])
+            assert abs(got[a, b] - want) < 1e-9
+    assert got.shape == (len(cands), len(cands)) and (got > 0).any()
+
+
+def test_overlap_support_is_applied_last(train_and_test: tuple[SceneSegmentation, SceneSegmentation]) -> None:
+    """The score with the support = the score s without it times 1 + α · (IoU @ s) / max s (after every other
+    term)."""
+    train, test = train_and_test
+    db = _database(train)
+    off_db = replace(db, config=replace(db.config, overlap_support=0.0))
+    on_db = replace(db, config=replace(db.config, overlap_support=0.7))
+    sc = test.scene
+    for text in (LEVER, HANDLE, "pull the left lever"):
+        off = score_candidates(sc.points, test.candidates, tokenize(text), off_db, sc.sensor_origin)
+        on = score_candidates(sc.points, test.candidates, tokenize(text), on_db, sc.sensor_origin)
+        want = off.score * 0.7 * (candidate_overlaps(test.candidates) @ off.score) / off.score.max()
+        np.testing.assert_allclose(on.support, want, atol=1e-12)
+        np.testing.assert_allclose(on.score, off.score + want, atol=1e-12)
+        assert not off.support.any()
+
+
+def test_overlap_support_prefers_a_part_found_twice_over_a_lone_sliver() -> None:
+    overlaps = np.array([[0.0, 0.6, 0.0], [0.6, 0.0, 0.0], [0.0, 0.0, 0.0]])  # two cuts of one knob, one sliver
+    scores = np.array([0.9, 0.8, 1.0])
+    out = scores + overlap_support(scores, overlaps, RankingConfig(overlap_support=1.0))
+    assert int(np.argmax(scores)) == 2 and int(np.argmax(out)) == 0
+    zero = overlap_support(np.array([0.0, 0.8, 1.0]), overlaps, RankingConfig(overlap_support=1.0))
+    assert zero[0] == 0.0  # a candidate the other terms scored 0 (the wrong kind) gains nothing
+    assert PAPER_RANKING.overlap_support == 0.0 and RankingConfig().overlap_support == 0.0  # the artifact opts in
