@@ -19,14 +19,14 @@ paraphrases) — to P(kind | instruction). The fused score of trajectory τ gets
 instruction) + INTENT_FLOOR)``. Libraries over :data:`INTENT_FIT_MAX` rows are fitted on an even sample of that many;
 kinds of the rows a request re-scores are computed on first use and kept. Fitted once per artifact (a few seconds
 for the default library's 2,283 trajectories; the service does it at load when ``DME_MOTION_INTENT`` > 0).
+The weight is chosen on the scene benchmark's val split with the fusion weight (docs/results.md); it is not in the
+paper.
 
 A face is not pressed: when the words name a face (:func:`dme.segmentation.part_words.part_kind`: "press the
 drawer shut", "press the door closed"), ``press`` (a short travel into a button) gets probability 0 and the other
 kinds share its mass in proportion — a drawer front or a door pressed moves as a push or a slide, the reading of
 :func:`dme.motion.motion_kind`, for which a deep press is a push. The library has buttons pressed and drawers
 pushed, so the word "press" alone would pull the answer to a button's demonstration.
-The weight is chosen on the scene benchmark's val split with the fusion weight (docs/results.md); it is not in the
-paper.
 
 Run the tests: ``pytest tests/index_builder/test_motion_intent.py``.
 """

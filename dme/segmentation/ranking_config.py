@@ -51,7 +51,7 @@ class RankingConfig:
     # candidate's score is multiplied by 1 + overlap_support · Σ_d IoU(c, d) · score(d) / max score over the other
     # candidates d, so a part that several scales and steps found outranks an isolated sliver; 0 = off (the paper,
     # and the default: on the clean synthetic scenes a box's faces are found at several scales and a small part
-    # once, and Table II's ranking falls 65.2 → 62.3 %; the default artifact, for real sensor views, sets 1)
+    # once, and it lowers Table II, docs/results.md; the default artifact, for real sensor views, sets 1)
     overlap_support: float = 0.0
     language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
 
