@@ -50,10 +50,10 @@ RUN set -e; mkdir -p artifacts; \
     chmod -R a+rX,go-w /app/artifacts  # root-owned: the service user can read, never write, the artifact
 
 USER dme
-# language fusion and the motion-intent term as scripts/serve_default.sh serves them (docs/results.md, "Language
-# fusion"); DME_LANG_FUSION=0 DME_MOTION_INTENT=0 = the paper's retrieval
+# language fusion, the motion-intent term and the grasp fit as scripts/serve_default.sh serves them (docs/results.md,
+# "Language fusion"; docs/sim-eval.md); DME_LANG_FUSION=0 DME_MOTION_INTENT=0 DME_FIT_GRASP=0 = the paper's answers
 ENV DME_ARTIFACT=/app/artifacts/default DME_HOST=0.0.0.0 DME_PORT=8000 NUMBA_CACHE_DIR=/tmp/numba-cache \
-    DME_LANG_FUSION=4 DME_FUSION_LANGUAGE=minilm DME_MOTION_INTENT=4
+    DME_LANG_FUSION=4 DME_FUSION_LANGUAGE=minilm DME_MOTION_INTENT=4 DME_FIT_GRASP=1
 EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=3s --start-period=60s --retries=3 \
   CMD python -c "import urllib.request,sys; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=2).status == 200 else 1)"

@@ -91,11 +91,16 @@ def evaluate_scene(
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
     motion_intent: float = 0.0,
+    fit_grasp: bool = False,
 ) -> tuple[dict[str, Any], dict[int, np.ndarray]]:
     """The scene path on one labelled scene: its record with one entry per instruction (see the module
     docstring), and the point indices of the chosen candidates (for :func:`scene_png`); ``lang_fusion``,
     ``fusion_language``, ``motion_intent``: the retrieval's language fusion and motion-intent term
-    (:mod:`index_builder.language_fusion`, :mod:`index_builder.motion_intent`; 0 = off)."""
+    (:mod:`index_builder.language_fusion`, :mod:`index_builder.motion_intent`; 0 = off); ``fit_grasp``: the
+    trajectory fitted to the segment before it is scored (:mod:`dme.geometry.grasp_fit`, as ``DME_FIT_GRASP``)."""
+    from dme.geometry.grasp_fit import GraspFitConfig
+
+    fit = GraspFitConfig() if fit_grasp else None
     points, origin = scene.points, np.asarray(scene.sensor_origin, np.float64)
     t_all = time.perf_counter()
     t0 = time.perf_counter()
@@ -130,6 +135,7 @@ def evaluate_scene(
             "motion_predicted": None,
             "retrieved": None,
             "trajectory_scene": None,
+            "grasp_fit": None,
         }
         if cand is not None:
             t0 = time.perf_counter()
@@ -140,7 +146,8 @@ def evaluate_scene(
             retrieval_ms += _ms(t0)
             row = lib.row_of[int(ids[0])]
             entry = lib.entries[row]
-            traj = transform(lib.normalized_trajectory(row), cand.frame)
+            traj_part, fitted = scene_path.fitted_trajectory(artifact, row, cand, points, cand.frame, fit)
+            traj = transform(traj_part, cand.frame)
             ci = cands.index(cand)
             step.update(
                 chosen_candidate=ci,
@@ -158,6 +165,7 @@ def evaluate_scene(
                     "instruction": entry.instruction,
                 },
                 trajectory_scene=traj.to_dicts(),
+                grasp_fit=fitted.to_json() if fit is not None else None,
             )
         step.update(instruction_metrics(step))
         steps.append(step)
@@ -231,7 +239,7 @@ def merge_reports(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
     versions = {r["artifact"]["version"] for r in reports}
     if len(versions) != 1:
         raise ValueError(f"merge_reports: reports of different artifacts {sorted(versions)}")
-    retrievals = {json.dumps(r.get("retrieval", NO_FUSION), sort_keys=True) for r in reports}
+    retrievals = {json.dumps({"fit_grasp": False, **r.get("retrieval", NO_FUSION)}, sort_keys=True) for r in reports}
     if len(retrievals) != 1:
         raise ValueError(f"merge_reports: reports of different retrieval settings {sorted(retrievals)}")
     records = [sc for r in reports for sc in r["scenes"]]
@@ -258,11 +266,12 @@ def evaluate_scene_set(
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
     motion_intent: float = 0.0,
+    fit_grasp: bool = False,
 ) -> dict[str, Any]:
     """Evaluate every scene (a PNG per scene in ``png_dir`` when given); ``on_scene(i, n, record)`` after each."""
     records = []
     for i, scene in enumerate(scenes):
-        rec, chosen = evaluate_scene(artifact, scene, threads, lang_fusion, fusion_language, motion_intent)
+        rec, chosen = evaluate_scene(artifact, scene, threads, lang_fusion, fusion_language, motion_intent, fit_grasp)
         if png_dir is not None:
             scene_png(scene, rec, chosen, png_dir / f"{scene.id}.png")
         records.append(rec)
@@ -274,6 +283,7 @@ def evaluate_scene_set(
             "lang_fusion": float(lang_fusion),
             "fusion_language": fusion_language,
             "motion_intent": float(motion_intent),
+            "fit_grasp": bool(fit_grasp),
         },
         "thresholds": {"iou": IOU_OK, "reach_m": REACH_M},
         "summary": summarise(records),
@@ -431,6 +441,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="retrieval: add this weight times log P(the trajectory's motion kind | the instruction), learned from "
         "the library (index_builder.motion_intent; default 0 = off, as DME_MOTION_INTENT)",
     )  # fmt: skip
+    p.add_argument(
+        "--fit-grasp", action="store_true",
+        help="fit each retrieved trajectory to the chosen segment before scoring it: a turn about the part's axis, "
+        "its grasp lowered onto the part (dme.geometry.grasp_fit; off by default; the served default: DME_FIT_GRASP)",
+    )  # fmt: skip
     p.add_argument("--model-loader", default=None, help="module:function loading the checkpoint (tests)")
     p.add_argument(
         "--merge",
@@ -501,6 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         lang_fusion=args.lang_fusion,
         fusion_language=args.fusion_language,
         motion_intent=args.motion_intent,
+        fit_grasp=args.fit_grasp,
     )
     report["scene_set"] = {"path": str(args.scenes), "split": args.split, "objects": args.objects, "limit": args.limit}
     paths = write_outputs(report, out)

@@ -10,6 +10,8 @@ both call these functions, so the evaluation's numbers are the service's::
     scores, ids = retrieve_numpy(artifact, part_pts, "pull the handle", 1, others, origin_part)
     reg = refine_frame(artifact, artifact.library.row_of[int(ids[0])], cand, points, "icp")
     reg.transform, reg.fitness, reg.rmse   # the frame mapping the retrieved part-frame trajectory into the scene
+    traj, fit = fitted_trajectory(artifact, row, cand, points, reg.transform, GraspFitConfig())  # to the segment
+    transform(traj, reg.transform)          # the trajectory to execute, scene frame
 
 Run the tests: ``pytest tests/index_builder/test_scene_path.py``.
 """
@@ -29,6 +31,8 @@ from index_builder.artifact import Artifact, ArtifactError, load_artifact
 from index_builder.inputs import part_inputs
 
 if TYPE_CHECKING:
+    from dme.data.types import Trajectory
+    from dme.geometry.grasp_fit import GraspFitConfig, GraspFitInfo
     from dme.geometry.registration import Registration
 
 
@@ -118,6 +122,28 @@ def refine_frame(
     if method == "none":
         return evaluate_part_frame(library_points, points[cand.indices], cand.frame, config)
     return refine_part_frame(library_points, points[cand.indices], cand.frame, config)
+
+
+def fitted_trajectory(
+    artifact: Artifact,
+    row: int,
+    cand: Any,
+    points: np.ndarray,
+    frame: np.ndarray | None = None,
+    fit: GraspFitConfig | None = None,
+) -> tuple[Trajectory, GraspFitInfo]:
+    """Library row ``row``'s (normalised, part-frame) trajectory fitted to the observed segment
+    ``points[cand.indices]`` seen in the part frame ``frame`` (default ``cand.frame``; a refined one from
+    :func:`refine_frame`) by :func:`dme.geometry.grasp_fit.fit_to_part`: a turn about the part's axis, a grasp
+    lowered onto the part. ``fit`` None: the library's trajectory as it is. Map the result with ``frame``."""
+    from dme.geometry.grasp_fit import GraspFitInfo, fit_to_part
+
+    traj = artifact.library.normalized_trajectory(row)
+    if fit is None:
+        return traj, GraspFitInfo()
+    T = np.asarray(cand.frame if frame is None else frame, np.float64)
+    segment_part = (np.asarray(points[cand.indices], np.float64) - T[:3, 3]) @ T[:3, :3]
+    return fit_to_part(traj, segment_part, bool(getattr(cand, "panel", False)), fit)
 
 
 def search_k(artifact: Artifact, k: int) -> int:

@@ -16,7 +16,9 @@ pair's stored library part, :mod:`dme.evaluation.baselines`' ``lang-grid-nn`` on
 medoid by DTW-MT of that pair's demos) and ``lang-grid-nn+icp`` (its frame refined like dme+icp). ``--icp-*``
 set the ICP (:class:`dme.geometry.registration.RegistrationConfig`); ``--lang-fusion``/``--fusion-language`` the
 dme rows' retrieval (:mod:`index_builder.language_fusion`, as the service's ``DME_LANG_FUSION``), ``--motion-intent``
-its motion-intent term (:mod:`index_builder.motion_intent`, as ``DME_MOTION_INTENT``). Writes
+its motion-intent term (:mod:`index_builder.motion_intent`, as ``DME_MOTION_INTENT``); ``--fit-grasp`` fits the
+trajectory of every artifact row (dme, lang-grid-nn, ± icp) to the segment before it is executed
+(:mod:`dme.geometry.grasp_fit`, as the service's ``DME_FIT_GRASP``). Writes
 ``report.json``, ``table.md`` and roll-out PNGs (:func:`dme.sim.evaluate.write_outputs`).
 """
 
@@ -74,8 +76,12 @@ class ArtifactPlanners:
         lang_fusion: float = 0.0,
         fusion_language: str = "bow",
         motion_intent: float = 0.0,
+        fit_grasp: bool = False,
     ) -> None:
+        from dme.geometry.grasp_fit import GraspFitConfig
+
         self.artifact = artifact
+        self.fit = GraspFitConfig() if fit_grasp else None
         self.icp = icp or RegistrationConfig()
         self.lang_fusion, self.fusion_language, self.motion_intent = lang_fusion, fusion_language, motion_intent
         self._choice: dict[str, tuple[Any, float, float]] = {}
@@ -113,12 +119,20 @@ class ArtifactPlanners:
         row, top = self.retrieval(sim, cand)
         lib = self.artifact.library
         entry = lib.entries[row]
-        reg = scene_path.refine_frame(self.artifact, row, cand, sim.observe().points, refine, self.icp)
-        traj = part_to_scene(cand, lib.normalized_trajectory(row), reg)  # reg.transform: cand.frame for "none"
         info: dict[str, Any] = {"score": round(top, 5), "demo_id": entry.demo_id, "instruction": entry.instruction}
         info.update(choice_score=round(score, 5), segment_s=round(seg_s, 3))
-        info["registration"] = registration_info(reg)
-        return Plan(traj, np.asarray(cand.indices), info)
+        return self._execute(sim, cand, row, refine, info)
+
+    def _execute(self, sim: SimScene, cand: Any, row: int, refine: str, info: dict[str, Any]) -> Plan:
+        """The plan that executes library row ``row`` on ``cand``: its frame refined by ``refine``, the trajectory
+        fitted to the segment when ``fit_grasp`` (:func:`index_builder.scene_path.fitted_trajectory`)."""
+        points = sim.observe().points
+        reg = scene_path.refine_frame(self.artifact, row, cand, points, refine, self.icp)
+        traj, fitted = scene_path.fitted_trajectory(self.artifact, row, cand, points, reg.transform, self.fit)
+        info["registration"] = registration_info(reg)  # reg.transform: cand.frame for "none"
+        if self.fit is not None:
+            info["grasp_fit"] = fitted.to_json()
+        return Plan(part_to_scene(cand, traj, reg), np.asarray(cand.indices), info)
 
     def dme(self, sim: SimScene) -> Plan:
         return self._dme(sim, "none")
@@ -165,12 +179,9 @@ class ArtifactPlanners:
         trajs = [lib.normalized_trajectory(r) for r in pool]
         d = dtw_mt_matrix(trajs, progress=False, use_cache=False) if len(pool) > 1 else np.zeros((1, 1))
         row = pool[int(np.argmin(d.sum(1)))]
-        reg = scene_path.refine_frame(self.artifact, row, cand, sim.observe().points, refine, self.icp)
-        traj = part_to_scene(cand, lib.normalized_trajectory(row), reg)
         info: dict[str, Any] = {"similarity": round(float(sim_.max()), 5), "demo_id": lib.entries[row].demo_id}
         info.update(instruction=lib.entries[row].instruction, choice_score=round(score, 5))
-        info["registration"] = registration_info(reg)
-        return Plan(traj, np.asarray(cand.indices), info)
+        return self._execute(sim, cand, row, refine, info)
 
     def lang_grid_nn(self, sim: SimScene) -> Plan:
         return self._lang_grid_nn(sim, "none")
@@ -214,6 +225,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--motion-intent", type=float, default=0.0,
         help="dme rows: motion-intent weight (index_builder.motion_intent; 0 = off)",
     )  # fmt: skip
+    p.add_argument(
+        "--fit-grasp", action="store_true",
+        help="artifact rows: fit the trajectory to the segment before executing it (dme.geometry.grasp_fit; off by "
+        "default, as DME_FIT_GRASP)",
+    )  # fmt: skip
     add_run_arguments(p, ROWS)
     return p
 
@@ -236,7 +252,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.motion_intent >= 0:
             raise SystemExit(f"--motion-intent must be a weight >= 0, got {args.motion_intent}")
         artifact = scene_path.load_scene_artifact(args.artifact, args.model_loader)
-        ap = ArtifactPlanners(artifact, icp, args.lang_fusion, args.fusion_language, args.motion_intent)
+        ap = ArtifactPlanners(artifact, icp, args.lang_fusion, args.fusion_language, args.motion_intent, args.fit_grasp)
         planners.update({"dme": ap.dme, "dme+icp": ap.dme_icp, "blind": ap.blind})
         planners.update({"lang-grid-nn": ap.lang_grid_nn, "lang-grid-nn+icp": ap.lang_grid_nn_icp})
     meta: dict[str, Any] = {"artifact": args.artifact if uses_artifact else None}
@@ -245,6 +261,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "lang_fusion": args.lang_fusion,
             "fusion_language": args.fusion_language,
             "motion_intent": args.motion_intent,
+            "fit_grasp": args.fit_grasp,
         }
     if {"dme+icp", "lang-grid-nn+icp"} & set(names):
         meta["icp"] = asdict(icp)

@@ -10,7 +10,8 @@
 # candidates (overlap_support=1; docs/results.md,
 # "Scene path") → artifacts/default (published atomically) → uvicorn
 # with language fusion and the motion-intent term on (DME_LANG_FUSION=4, DME_FUSION_LANGUAGE=minilm,
-# DME_MOTION_INTENT=4 unless set). DME_DTW_MATRIX_MAX=0 builds
+# DME_MOTION_INTENT=4 unless set) and each trajectory fitted to the chosen part (DME_FIT_GRASP=1: a turn about the
+# part's axis, its grasp lowered onto the part; docs/sim-eval.md). DME_DTW_MATRIX_MAX=0 builds
 # without the library's DTW-MT matrix (no decode=mbr; a third of the build time, docs/benchmarks.md).
 # Needs the environment of scripts/setup.sh (the venv in .venv, or a python with the project installed: $PYTHON).
 set -euo pipefail
@@ -47,5 +48,7 @@ if [ "${1:-}" = "--build-only" ]; then exit 0; fi
 # DME_LANG_FUSION=0 DME_MOTION_INTENT=0 serves the paper's retrieval
 export DME_LANG_FUSION=${DME_LANG_FUSION:-4} DME_FUSION_LANGUAGE=${DME_FUSION_LANGUAGE:-minilm}
 export DME_MOTION_INTENT=${DME_MOTION_INTENT:-4}
+# the closed loop's val split chose it (docs/sim-eval.md); DME_FIT_GRASP=0 returns the library's trajectories as they are
+export DME_FIT_GRASP=${DME_FIT_GRASP:-1}
 log "starting the service on ${DME_HOST:-0.0.0.0}:${DME_PORT:-8000} (artifact $ART)"
 exec "$PY" -m service --artifact "$ART" --host "${DME_HOST:-0.0.0.0}" --port "${DME_PORT:-8000}"

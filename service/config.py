@@ -30,6 +30,7 @@
 | ``DME_MBR_TEMPERATURE`` | 0.25 | ``decode=mbr``: temperature of the consensus weights (service.decoding) |
 | ``DME_DECODE`` | ``argmax`` | decoding of a request that does not ask (``argmax``; ``mbr`` needs the DTW matrix) |
 | ``DME_REFINE`` | ``none`` | scene route: pose refinement a request gets unless it asks (``none`` or ``icp``) |
+| ``DME_FIT_GRASP`` | false | scene route: fit each trajectory to the segment (a turn about the part's axis) |
 | ``DME_LANG_FUSION`` | 0 | language-fusion weight of a request that does not ask (index_builder.language_fusion) |
 | ``DME_FUSION_LANGUAGE`` | ``bow`` | its instruction similarity: ``bow``, ``minilm`` (the encoder) or ``both`` |
 | ``DME_MOTION_INTENT`` | 0 | motion-intent weight of a request that does not ask (index_builder.motion_intent) |
@@ -95,6 +96,7 @@ class Settings(BaseSettings):
     mbr_temperature: float = Field(DEFAULT_MBR_TEMPERATURE, gt=0.0)  # decode=mbr (service.decoding)
     decode: Literal["argmax", "mbr"] = "argmax"  # the default of a request that does not ask (service.decoding)
     refine: Literal["none", "icp"] = "none"  # scene route default (service.execution, index_builder.scene_path)
+    fit_grasp: bool = False  # scene route: dme.geometry.grasp_fit on every hit (service.execution)
     lang_fusion: float = Field(0.0, ge=0.0, le=MAX_LANG_FUSION)  # default weight (index_builder.language_fusion)
     fusion_language: Literal["bow", "minilm", "both"] = "bow"
     motion_intent: float = Field(0.0, ge=0.0, le=MAX_MOTION_INTENT)  # index_builder.motion_intent

@@ -353,13 +353,15 @@ async def infer_scene(
     lang_fusion: float = 0.0,
     fusion_language: str = "bow",
     motion_intent: float = 0.0,
+    fit_grasp: bool = False,
 ) -> dict[str, Any]:
     """``points`` and ``sensor_origin`` in the request's frame; ``sensor`` maps them into the z-up frame the
     pipeline works in, and the answer back (:mod:`service.frames`); ``rows``: see :func:`segment_record`.
     ``alternatives`` > 0: each step also lists that many runner-up candidates (``candidates``: boxes, scores);
     ``segmentation_threads``: the threads of one request's segmentation and ranking (``DME_SEGMENTATION_THREADS``).
     ``refine``: pose refinement of each hit's frame, and its executor fields (:mod:`service.execution`);
-    ``lang_fusion``, ``fusion_language``, ``motion_intent``: the retrieval's re-scoring (:func:`fused`)."""
+    ``lang_fusion``, ``fusion_language``, ``motion_intent``: the retrieval's re-scoring (:func:`fused`);
+    ``fit_grasp``: each trajectory fitted to the segment (:mod:`service.execution`, ``DME_FIT_GRASP``)."""
     from service import execution, segmenter
 
     loop = asyncio.get_running_loop()
@@ -403,8 +405,10 @@ async def infer_scene(
         timer.add(step_timer)
         frame_out = sensor.frame_out(cand.frame)
         hits = await decoded_hits(artifact, scores, ids, k, frame_out, speed, decode, mbr_temperature, executor)
-        regs = await loop.run_in_executor(executor, execution.registrations, artifact, hits, cand, points, refine)
-        execution.annotate(artifact, hits, regs, sensor, hit_cache(artifact, speed))
+        frames = await loop.run_in_executor(
+            executor, execution.registrations, artifact, hits, cand, points, refine, fit_grasp
+        )
+        execution.annotate(artifact, hits, frames, sensor, hit_cache(artifact, speed), fit_grasp)
         timer.lap("refine")
         steps.append(
             {
@@ -424,6 +428,7 @@ async def infer_scene(
         "frame_id": sensor.frame_id,
         "decode": decode,
         "refine": refine,
+        "fit_grasp": fit_grasp,
         "lang_fusion": lang_fusion,
         "fusion_language": fusion_language,
         "motion_intent": motion_intent,
@@ -453,6 +458,7 @@ class Pipeline:
     default_lang_fusion: float = 0.0
     fusion_language: str = "bow"
     default_motion_intent: float = 0.0
+    fit_grasp: bool = False
 
     def motion_intent(self, req: CloudRequest) -> float:
         """The request's motion-intent weight, or the server's default (``DME_MOTION_INTENT``)."""
@@ -481,5 +487,5 @@ class Pipeline:
             req.rows, self.speed, req.decode or self.default_decode, self.mbr_temperature, alternatives,
             refine=req.refine or self.default_refine, segmentation_threads=self.segmentation_threads,
             lang_fusion=self.lang_fusion(req), fusion_language=self.fusion_language,
-            motion_intent=self.motion_intent(req),
+            motion_intent=self.motion_intent(req), fit_grasp=self.fit_grasp,
         )  # fmt: skip

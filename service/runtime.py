@@ -162,7 +162,7 @@ class Runtime:
         return Pipeline(
             artifact, self.batcher, self.cpu_executor, self.cpu_executor, self.speed, self.inline_part_points(),
             s.mbr_temperature, s.open3d_threads(), s.refine, s.decode, s.lang_fusion, s.fusion_language,
-            s.motion_intent,
+            s.motion_intent, s.fit_grasp,
         )  # fmt: skip
 
     def inline_part_points(self) -> int:

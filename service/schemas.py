@@ -33,6 +33,14 @@ class FitOut(BaseModel):
     reason: str | None = None  # why the frame was not refined
 
 
+class GraspFitOut(BaseModel):
+    """What fitting the trajectory to the segment changed (DME_FIT_GRASP; dme.geometry.grasp_fit)."""
+
+    turn_aligned: bool  # the turn's rotation replaced by its twist about the part's axis
+    twist_deg: float  # that twist over the contact phase
+    lowered_m: float  # how far the turn's trajectory was lowered onto the part (m)
+
+
 class TrajectoryHit(BaseModel):
     id: int
     score: float  # the embedding's similarity; with lang_fusion > 0 the fused score (index_builder.language_fusion)
@@ -46,6 +54,7 @@ class TrajectoryHit(BaseModel):
     transform: list[list[float]] | None = None
     fit: FitOut | None = None
     approach: list[float] | None = None
+    grasp_fit: GraspFitOut | None = None  # scene route with DME_FIT_GRASP: waypoints_part is the fitted trajectory
 
 
 class Confidence(BaseModel):
@@ -109,6 +118,7 @@ class SceneInferenceOut(BaseModel):
     frame_id: str | None = None
     decode: str = "argmax"
     refine: str = "none"
+    fit_grasp: bool = False
     lang_fusion: float = 0.0
     fusion_language: str = "bow"
     motion_intent: float = 0.0

@@ -30,6 +30,7 @@ from dme_client.errors import (
 from dme_client.models import (
     Confidence,
     Fit,
+    GraspFit,
     IndexInfo,
     LibraryTrajectory,
     PartResult,
@@ -55,6 +56,7 @@ __all__ = [
     "Fit",
     "ForbiddenError",
     "GatewayTimeoutError",
+    "GraspFit",
     "IndexInfo",
     "InternalServerError",
     "LibraryTrajectory",

@@ -56,6 +56,19 @@ class Fit:
 
 
 @dataclass(frozen=True)
+class GraspFit:
+    """What the server changed to fit the trajectory to the observed part (its ``DME_FIT_GRASP``)."""
+
+    turn_aligned: bool  # the turn's rotation replaced by its twist about the part's axis
+    twist_deg: float
+    lowered_m: float  # how far the turn's trajectory was lowered onto the part
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> GraspFit:
+        return cls(bool(d["turn_aligned"]), float(d["twist_deg"]), float(d["lowered_m"]))
+
+
+@dataclass(frozen=True)
 class TrajectoryHit:
     id: int
     score: float
@@ -67,6 +80,7 @@ class TrajectoryHit:
     transform: np.ndarray | None = None
     fit: Fit | None = None
     approach: np.ndarray | None = None
+    grasp_fit: GraspFit | None = None  # None: the server does not fit trajectories (waypoints_part: the library's)
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> TrajectoryHit:
@@ -80,6 +94,7 @@ class TrajectoryHit:
             None if d.get("transform") is None else np.asarray(d["transform"], np.float64),
             None if d.get("fit") is None else Fit.from_json(d["fit"]),
             None if d.get("approach") is None else np.asarray(d["approach"], np.float64),
+            None if d.get("grasp_fit") is None else GraspFit.from_json(d["grasp_fit"]),
         )
 
 
@@ -162,6 +177,7 @@ class SceneResult:
     frame_id: str | None = None  # the request's, echoed; every pose and box is in the request's frame
     frame_convention: str = "z_up"
     refine: str = "none"  # the pose refinement the server applied
+    fit_grasp: bool = False  # whether the server fitted the trajectories to the observed parts
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> SceneResult:
@@ -173,6 +189,7 @@ class SceneResult:
             d.get("frame_id"),
             frame.get("convention", "z_up"),
             d.get("refine", "none"),
+            bool(d.get("fit_grasp", False)),
         )
 
 

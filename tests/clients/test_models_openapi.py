@@ -28,6 +28,7 @@ PAIRS: dict[type, tuple[str, dict[str, str], set[str]]] = {
     ),
     models.Source: ("SourceOut", {}, set()),
     models.Fit: ("FitOut", {}, set()),
+    models.GraspFit: ("GraspFitOut", {}, set()),
     models.TrajectoryHit: ("TrajectoryHit", {}, set()),
     models.Confidence: ("Confidence", {}, set()),
     models.Segment: ("SegmentOut", {}, {"n_points"}),  # len(point_indices)

@@ -160,6 +160,31 @@ def test_the_motion_intent_weight_reaches_the_report(run_dir: dict[str, Path]) -
         ev.main([*argv, "--motion-intent", "-1"])
 
 
+def test_fit_grasp_scores_the_fitted_trajectory(run_dir: dict[str, Path]) -> None:
+    """--fit-grasp: every step says what the fit changed; a step it left alone keeps the plain run's trajectory; the
+    flag reaches the report, and a merge refuses to mix it with a run without it."""
+    root = run_dir["root"]
+    out = root / "fit"
+    argv = ["--artifact", str(root / "artifact"), "--scenes", str(root / "scenes"), "--no-png"]
+    assert ev.main([*argv, "--out", str(out), "--fit-grasp", "--model-loader", LINEAR_LOADER]) == 0
+    fit, plain = (json.loads((d / "report.json").read_text()) for d in (out, run_dir["out"]))
+    assert fit["retrieval"]["fit_grasp"] is True and plain["retrieval"]["fit_grasp"] is False
+    pairs = [
+        (a, b)
+        for ra, rb in zip(fit["scenes"], plain["scenes"], strict=True)
+        for a, b in zip(ra["instructions"], rb["instructions"], strict=True)
+        if a["chosen_candidate"] is not None
+    ]
+    assert pairs
+    for a, b in pairs:
+        assert b["grasp_fit"] is None and set(a["grasp_fit"]) == {"turn_aligned", "twist_deg", "lowered_m"}
+        assert a["retrieved"] == b["retrieved"]  # the same answer, only fitted
+        same = [w["position"] for w in a["trajectory_scene"]] == [w["position"] for w in b["trajectory_scene"]]
+        assert same == (not a["grasp_fit"]["turn_aligned"] and a["grasp_fit"]["lowered_m"] == 0)
+    with pytest.raises(SystemExit, match="different retrieval settings"):
+        ev.main(["--merge", str(out), str(run_dir["out"]), "--out", str(root / "mixed")])
+
+
 def test_bad_input_is_refused(run_dir: dict[str, Path], tmp_path: Path) -> None:
     root = run_dir["root"]
     with pytest.raises(FileNotFoundError, match="not a scene set"):

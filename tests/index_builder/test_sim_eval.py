@@ -90,3 +90,28 @@ def test_lang_grid_nn_rows_plan_on_the_chosen_segment(tiny: Path) -> None:
     assert (nn.segment == dme.segment).all()  # the same chosen segment as every artifact row
     assert nn.info["demo_id"] == nn_icp.info["demo_id"] and nn.info["similarity"] > 0
     assert nn.info["registration"]["refined"] is False and "refined" in nn_icp.info["registration"]
+
+
+def test_fit_grasp_executes_the_fitted_trajectory(tiny: Path) -> None:
+    """--fit-grasp plans the same retrieval, its trajectory fitted to the chosen segment (the reference: the fit of
+    the library's trajectory to that segment, mapped with the same frame)."""
+    import numpy as np
+
+    from dme.geometry.grasp_fit import fit_to_part
+    from dme.trajectory import transform
+
+    builder = SceneBuilder(BuildConfig(camera=DepthCameraConfig(width=640, height=360)), cache=CACHE)
+    artifact = load_artifact(tiny, load_linear_model)
+    for e in range(3):
+        sim = SimScene(builder, draw_episode(builder, "short_cabinet", e, 0))
+        plain, fitted = ArtifactPlanners(artifact).dme(sim), ArtifactPlanners(artifact, fit_grasp=True).dme(sim)
+        assert plain.info["demo_id"] == fitted.info["demo_id"] and "grasp_fit" not in plain.info
+        cand, _, _ = ArtifactPlanners(artifact).choice(sim)
+        lib = artifact.library
+        row = next(r for r, en in enumerate(lib.entries) if en.demo_id == fitted.info["demo_id"])
+        T = np.asarray(cand.frame, np.float64)
+        seg = (sim.observe().points[cand.indices].astype(np.float64) - T[:3, 3]) @ T[:3, :3]
+        ref, info = fit_to_part(lib.normalized_trajectory(row), seg, bool(cand.panel))
+        assert fitted.info["grasp_fit"] == info.to_json()
+        np.testing.assert_allclose(fitted.trajectory.positions, transform(ref, T).positions, atol=1e-9)
+        np.testing.assert_allclose(plain.trajectory.positions, transform(lib.normalized_trajectory(row), T).positions)

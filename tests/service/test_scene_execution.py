@@ -1,6 +1,7 @@
 """The scene answer carries what an executor needs (service.execution): per trajectory the transform that mapped
 its waypoints, the fit score of the library part on the observed segment, the approach direction; ``refine``
-(request option, server default DME_REFINE) and the client's ``min_fitness`` refusal.
+(request option, server default DME_REFINE), the client's ``min_fitness`` refusal, and DME_FIT_GRASP (each
+trajectory fitted to the segment: the library's own where nothing applies, a turn about the segment frame's z).
 
 pytest tests/service/test_scene_execution.py
 """
@@ -16,6 +17,7 @@ from dme_client import DMEClient, PoorFitError, ValidationError
 from scipy.spatial.transform import Rotation
 
 from dme.data.types import Trajectory
+from dme.geometry.grasp_fit import turn_phase
 from dme.segmentation.toy import toy_scene
 from dme.trajectory import transform
 from index_builder.testing import LINEAR_LOADER
@@ -33,6 +35,13 @@ def scene():  # type: ignore[no-untyped-def]
 def icp_server(artifacts: dict[str, Path]) -> Iterator[str]:
     env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_REFINE": "icp", "DME_BATCH_MAX_DELAY_MS": "5"}
     with serve_in_subprocess(artifacts["a"], env, log_path=artifacts["root"] / "server-icp.log") as url:
+        yield url
+
+
+@pytest.fixture(scope="module")
+def fit_server(artifacts: dict[str, Path]) -> Iterator[str]:
+    env = {"DME_MODEL_LOADER": LINEAR_LOADER, "DME_FIT_GRASP": "1", "DME_TOP_K_CAP": "24"}
+    with serve_in_subprocess(artifacts["a"], env, log_path=artifacts["root"] / "server-fit.log") as url:
         yield url
 
 
@@ -112,3 +121,37 @@ def test_refine_in_a_json_body(server: str, scene) -> None:  # type: ignore[no-u
     assert "refine" in doc["timings_ms"]
     bad = httpx.post(f"{server}/v1/infer", json={**body, "refine": "rigid"}, timeout=60)
     assert bad.status_code == 422 and "refine" in bad.json()["detail"]
+
+
+def _library(c: DMEClient, trajectory_id: int) -> Trajectory:
+    wp = c.trajectory(trajectory_id).waypoints
+    return Trajectory(np.array([GRIP[g] for g in wp.gripper], np.int8), wp.positions, wp.orientations)
+
+
+def test_fit_grasp_turns_about_the_segment_axis(server: str, fit_server: str, scene) -> None:  # type: ignore[no-untyped-def]
+    kw = {"sensor_origin": scene.sensor_origin.tolist()}
+    with DMEClient(fit_server, timeout=120) as c:
+        r = c.infer(scene.points, "Turn the knob", k=24, **kw)  # the tiny library: 24 trajectories, 4 of them turns
+        library = {h.id: _library(c, h.id) for h in r.steps[0].trajectories}
+    with DMEClient(server, timeout=120) as c:
+        off = c.infer(scene.points, "Turn the knob", k=3, **kw)
+    assert r.fit_grasp and not off.fit_grasp
+    assert all(h.grasp_fit is None for h in off.steps[0].trajectories)
+    step = r.steps[0]
+    assert len(step.trajectories) == 24
+    turns = 0
+    for hit in step.trajectories:
+        _check_hit(hit, step.segment.frame, "none")  # waypoints_scene = transform · waypoints_part, still
+        lib, got = library[hit.id], _part(hit)
+        phase = turn_phase(lib)
+        assert hit.grasp_fit is not None and hit.grasp_fit.turn_aligned == (phase is not None)
+        if not hit.grasp_fit.turn_aligned and hit.grasp_fit.lowered_m == 0:
+            np.testing.assert_allclose(got.positions, lib.positions, atol=1e-9)  # the library's own
+            continue
+        turns += 1
+        i0, i1 = phase
+        rot = Rotation.from_quat(got.orientations)
+        for k in range(i0, i1 + 1):  # held: a rotation about the part's z since the phase began, nothing else
+            assert np.linalg.norm((rot[k] * rot[i0].inv()).as_rotvec()[:2]) < 1e-6
+        np.testing.assert_allclose(got.positions[:i0, 2] - lib.positions[:i0, 2], -hit.grasp_fit.lowered_m, atol=1e-9)
+    assert turns == 4
