@@ -53,6 +53,11 @@ class RankingConfig:
     # and the default: on the clean synthetic scenes a box's faces are found at several scales and a small part
     # once, and it lowers Table II, docs/results.md; the default artifact, for real sensor views, sets 1)
     overlap_support: float = 0.0
+    # a Difference-of-Normals cluster holding a face (an open drawer's front with its box, a door with its handle:
+    # :func:`dme.segmentation.scoring.face_holdings`) scores, for words that name a face, as that face times
+    # face_cluster_gain when that is more (> 1 prefers the whole part to its front); 0 = off (the paper); like
+    # kind_weight it only acts where the segmentation makes panels
+    face_cluster_gain: float = 1.05
     language: str = "bow"  # the instruction similarity: bow (tf-idf) | minilm (sentence encoder) | both (mean)
 
     def __post_init__(self) -> None:
@@ -60,7 +65,8 @@ class RankingConfig:
             raise ValueError(f"ranking language {self.language!r}: choose one of {', '.join(RANKING_LANGUAGES)}")
 
 
-# the paper's ψ (no location, kind, face-size, shape or overlap term)
+# the paper's ψ (no location, kind, face-size, shape, overlap or held-face term)
 PAPER_RANKING = RankingConfig(
-    spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0, shape_sigma=0.0, overlap_support=0.0
-)
+    spatial_weight=0.0, kind_weight=0.0, face_size_power=0.0, shape_sigma=0.0, overlap_support=0.0,
+    face_cluster_gain=0.0,
+)  # fmt: skip

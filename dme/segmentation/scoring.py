@@ -43,6 +43,12 @@ multiplier, are ours (below).
   before them, the support of a drawer's neighbours outweighed "the middle drawer" in an offline check of the val
   candidates). A surface that is no part but is found at several scales gains too; the other terms must keep it
   below the part.
+* a face and what it holds (ours; ``face_cluster_gain`` = g > 0, :func:`face_holdings`): a Difference-of-Normals
+  cluster that holds a panel candidate (``FACE_HOLD_SHARE`` of the panel's points, at most ``FACE_HOLD_RATIO`` times
+  as many points) is that face with what stands out of it or around it — an open drawer's front with its box, a
+  door with its handle — the whole part a joint moves, where the panel is only its front. For words that name a face
+  the kind term scores every cluster 0; such a cluster then scores as the best face it holds times g (after every
+  other term, when that is more), g > 1 preferring the whole part to its front.
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
   chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
   k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
@@ -75,6 +81,8 @@ from dme.segmentation.size import extents_of, shape_similarity, size_similarity
 from dme.segmentation.spatial import location_terms, spatial_preference
 
 _COS_45 = float(np.cos(np.radians(45.0)))
+FACE_HOLD_SHARE = 0.8  # a cluster holds a face (panel candidate) when it has this share of the face's points
+FACE_HOLD_RATIO = 3.0  # and at most this many times as many points as the face
 
 
 @dataclass(eq=False)
@@ -101,9 +109,11 @@ def score_candidates(
     features: np.ndarray | None = None,
     extents: np.ndarray | None = None,
     overlaps: np.ndarray | None = None,
+    holdings: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> RankingTerms:
-    """ψ and its terms for every candidate (see the module docstring); ``grids``, ``features``, ``extents`` and
-    ``overlaps`` (:func:`candidate_overlaps`): computed here when not given."""
+    """ψ and its terms for every candidate (see the module docstring); ``grids``, ``features``, ``extents``,
+    ``overlaps`` (:func:`candidate_overlaps`) and ``holdings`` (:func:`face_holdings`): computed here when needed
+    and not given."""
     n = len(candidates)
     if n == 0:
         z = np.zeros(0)
@@ -144,20 +154,53 @@ def score_candidates(
     if cfg.overlap_support > 0 and n > 1:
         support = overlap_support(score, candidate_overlaps(candidates) if overlaps is None else overlaps, cfg)
         score = score + support
+    if cfg.face_cluster_gain > 0 and part_kind(instruction_tokens) == "face":
+        score = held_face_scores(score, face_holdings(candidates) if holdings is None else holdings, cfg)
     return RankingTerms(score, psi_pc, psi_lang, psi_feat, pointing, spatial, support)
+
+
+def _intersections(candidates: Sequence[object]) -> tuple[np.ndarray, np.ndarray]:
+    """((C, C) shared input rows of every two candidates, (C,) their sizes); ``indices`` unique per candidate."""
+    n = len(candidates)
+    idx = [np.asarray(c.indices, np.int64) for c in candidates]  # type: ignore[attr-defined]
+    sizes = np.array([i.size for i in idx], np.float64)
+    if n == 0 or not sizes.any():
+        return np.zeros((n, n)), sizes
+    cols = np.concatenate(idx)
+    rows = np.repeat(np.arange(n), sizes.astype(np.int64))
+    a = sparse.csr_matrix((np.ones(cols.size, np.float32), (rows, cols)), shape=(n, int(cols.max()) + 1))
+    return np.asarray((a @ a.T).todense(), np.float64), sizes
+
+
+def face_holdings(candidates: Sequence[object]) -> tuple[np.ndarray, np.ndarray]:
+    """(clusters, faces): index pairs of a Difference-of-Normals candidate and a panel candidate it holds — at least
+    ``FACE_HOLD_SHARE`` of the panel's input rows, at most ``FACE_HOLD_RATIO`` times as many rows."""
+    panel = np.array([bool(getattr(c, "panel", False)) for c in candidates], bool)
+    if not panel.any() or panel.all():
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    inter, sizes = _intersections(candidates)
+    held = (~panel)[:, None] & panel[None, :]
+    held &= inter >= FACE_HOLD_SHARE * sizes[None, :]
+    held &= sizes[:, None] <= FACE_HOLD_RATIO * sizes[None, :]
+    clusters, faces = np.nonzero(held)
+    return clusters.astype(np.int64), faces.astype(np.int64)
+
+
+def held_face_scores(scores: np.ndarray, holdings: tuple[np.ndarray, np.ndarray], config: RankingConfig) -> np.ndarray:
+    """The scores with each cluster of ``holdings`` raised to its best held face's score × ``face_cluster_gain``."""
+    out = np.asarray(scores, np.float64).copy()
+    clusters, faces = holdings
+    if clusters.size:
+        np.maximum.at(out, clusters, out[faces] * float(config.face_cluster_gain))
+    return out
 
 
 def candidate_overlaps(candidates: Sequence[object]) -> np.ndarray:
     """(C, C) IoU of every two candidates' input rows (``indices``, unique per candidate), 0 on the diagonal."""
     n = len(candidates)
-    idx = [np.asarray(c.indices, np.int64) for c in candidates]  # type: ignore[attr-defined]
-    sizes = np.array([i.size for i in idx], np.float64)
+    inter, sizes = _intersections(candidates)
     if n == 0 or not sizes.any():
         return np.zeros((n, n))
-    cols = np.concatenate(idx)
-    rows = np.repeat(np.arange(n), sizes.astype(np.int64))
-    a = sparse.csr_matrix((np.ones(cols.size, np.float32), (rows, cols)), shape=(n, int(cols.max()) + 1))
-    inter = np.asarray((a @ a.T).todense(), np.float64)
     union = sizes[:, None] + sizes[None, :] - inter
     iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
     np.fill_diagonal(iou, 0.0)
@@ -298,10 +341,14 @@ def step_probabilities(
     faces = db.config.face_size_power > 0 and any(needs_face_size(t) for t in steps_tokens)
     ext = extents_of([c.points for c in candidates]) if sized or faces else None  # type: ignore[attr-defined]
     overlaps = candidate_overlaps(candidates) if db.config.overlap_support > 0 else None
+    named_face = db.config.face_cluster_gain > 0 and any(part_kind(t) == "face" for t in steps_tokens)
+    holdings = face_holdings(candidates) if named_face else None
     probs = []
     for k, tokens in enumerate(steps_tokens):
         pt = None if pointed is None else pointed[k]
-        s = score_candidates(scene_points, candidates, tokens, db, origin, pt, grids, feats, ext, overlaps).score
+        s = score_candidates(
+            scene_points, candidates, tokens, db, origin, pt, grids, feats, ext, overlaps, holdings
+        ).score
         s = np.maximum(s, 0.0)
         total = float(s.sum())
         probs.append(s / total if total > 0 else np.full(len(s), 1.0 / len(s)))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,8 +17,12 @@ from dme.segmentation.grid_features import candidate_grids, segment_grid, sparse
 from dme.segmentation.ranking_config import PAPER_RANKING, RankingConfig
 from dme.segmentation.scenes import SceneSegmentation, segment_scene
 from dme.segmentation.scoring import (
+    FACE_HOLD_RATIO,
+    FACE_HOLD_SHARE,
     candidate_overlaps,
     choose_parts_for_manual,
+    face_holdings,
+    held_face_scores,
     overlap_support,
     rank_candidates,
     score_candidates,
@@ -203,3 +208,69 @@ def test_overlap_support_prefers_a_part_found_twice_over_a_lone_sliver() -> None
     zero = overlap_support(np.array([0.0, 0.8, 1.0]), overlaps, RankingConfig(overlap_support=1.0))
     assert zero[0] == 0.0  # a candidate the other terms scored 0 (the wrong kind) gains nothing
     assert PAPER_RANKING.overlap_support == 0.0 and RankingConfig().overlap_support == 0.0  # the artifact opts in
+
+
+def _sets(rng: np.random.Generator, n: int) -> list[SimpleNamespace]:
+    """Random candidates over 400 rows: faces (panels) and clusters, some built around a face."""
+    out = []
+    for k in range(n):
+        if k % 3 == 0:
+            rows = rng.choice(400, int(rng.integers(20, 60)), replace=False)
+            out.append(SimpleNamespace(indices=np.sort(rows), panel=True))
+        else:
+            base = out[-1].indices if out and rng.random() < 0.7 else np.zeros(0, np.int64)
+            keep = base[rng.random(base.size) < rng.uniform(0.6, 1.0)]
+            extra = rng.choice(400, int(rng.integers(0, 150)), replace=False)
+            out.append(SimpleNamespace(indices=np.unique(np.concatenate([keep, extra])), panel=False))
+    return out
+
+
+def test_face_holdings_against_sets() -> None:
+    rng = np.random.default_rng(3)
+    cands = _sets(rng, 24)
+    got = set(zip(*(a.tolist() for a in face_holdings(cands)), strict=True))
+    want = set()
+    for c, a in enumerate(cands):
+        for f, b in enumerate(cands):
+            sa, sb = set(a.indices.tolist()), set(b.indices.tolist())
+            holds = len(sa & sb) >= FACE_HOLD_SHARE * len(sb) and len(sa) <= FACE_HOLD_RATIO * len(sb)
+            if not a.panel and b.panel and holds:
+                want.add((c, f))
+    assert got == want and want  # some clusters hold a face, and exactly those are found
+    assert face_holdings([SimpleNamespace(indices=np.arange(5), panel=True)])[0].size == 0
+
+
+def test_a_cluster_scores_as_the_best_face_it_holds() -> None:
+    scores = np.array([0.5, 0.0, 0.8, 0.0, 0.9])  # faces 0, 2; clusters 1 (holds 0 and 2), 3 (none), 4 (holds 0)
+    holdings = (np.array([1, 1, 4]), np.array([0, 2, 0]))
+    out = held_face_scores(scores, holdings, RankingConfig(face_cluster_gain=1.05))
+    np.testing.assert_allclose(out, [0.5, 0.84, 0.8, 0.0, 0.9])  # max(own, best held face × g)
+    assert PAPER_RANKING.face_cluster_gain == 0.0
+
+
+def test_an_open_drawer_with_its_box_beats_its_front(
+    train_and_test: tuple[SceneSegmentation, SceneSegmentation],
+) -> None:
+    """A face named by the words: the cluster holding the front panel (the drawer with its box) is chosen with the
+    term, the front without it; words naming a feature are not touched."""
+    train, test = train_and_test
+    db = _database(train)
+    sc = test.scene
+    front = next(i for i, c in enumerate(test.candidates) if len(c) > 200)
+    rows = test.candidates[front].indices
+    box = np.union1d(rows, np.setdiff1d(np.arange(len(sc.points)), rows)[: len(rows)])  # the front and as much again
+    panel = replace(test.candidates[front], panel=True, body_normal=np.array([0.0, -1.0, 0.0]))
+    cluster = replace(test.candidates[front], indices=box, points=sc.points[box], panel=False)
+    cands = [panel, cluster]
+    off_db = replace(db, config=replace(db.config, face_cluster_gain=0.0))
+    on_db = replace(db, config=replace(db.config, face_cluster_gain=1.05))
+    words = tokenize("open the drawer")
+    off = score_candidates(sc.points, cands, words, off_db, sc.sensor_origin)
+    on = score_candidates(sc.points, cands, words, on_db, sc.sensor_origin)
+    assert off.score[0] > 0 and off.score[1] == 0.0  # the kind term: a cluster is no face
+    assert on.score[1] == pytest.approx(1.05 * on.score[0]) and on.score[0] == off.score[0]
+    feature = tokenize("pull the handle")
+    np.testing.assert_array_equal(
+        score_candidates(sc.points, cands, feature, on_db, sc.sensor_origin).score,
+        score_candidates(sc.points, cands, feature, off_db, sc.sensor_origin).score,
+    )
