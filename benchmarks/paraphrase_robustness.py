@@ -200,7 +200,7 @@ def scene_robustness(
             for j, v in enumerate(VARIANTS):
                 for i in range(len(masks)):
                     cand, _ = choices[j * len(masks) + i]
-                    ci = -1 if cand is None else cands.index(cand)
+                    ci = -1 if cand is None else scene_path.candidate_index(cands, cand)
                     picked[lang][v].append(ci)
                     hits[lang][v].append(bool(ci >= 0 and ious[i, ci] >= IOU_OK))
         for i, ins in enumerate(sc.instructions):

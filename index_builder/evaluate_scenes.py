@@ -148,7 +148,7 @@ def evaluate_scene(
             entry = lib.entries[row]
             traj_part, fitted = scene_path.fitted_trajectory(artifact, row, cand, points, cand.frame, fit)
             traj = transform(traj_part, cand.frame)
-            ci = cands.index(cand)
+            ci = scene_path.candidate_index(cands, cand)
             step.update(
                 chosen_candidate=ci,
                 chosen_iou=round(ious[ci], 4),

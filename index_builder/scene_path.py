@@ -83,10 +83,36 @@ def choose(
             f"artifact {artifact.version} has no segment database, so scenes cannot be segmented; "
             "send a pre-segmented part to /v1/infer/part or rebuild the artifact with segments"
         )
-    from dme.segmentation.scoring import choose_parts_for_manual
+    if not instructions:
+        return []
+    if not cands:
+        return [(None, 0.0) for _ in instructions]
+    choices, _ = choose_with_probabilities(db, cands, points, origin, instructions, threads)
+    return choices
 
-    picks = choose_parts_for_manual(points, cands, [tokenize(t) for t in instructions], db, origin, threads=threads)
-    return [(cands[i], float(s)) for i, s in picks]
+
+def choose_with_probabilities(
+    db: Any, cands: list[Any], points: np.ndarray, origin: np.ndarray, instructions: Sequence[str], threads: int = 1
+) -> tuple[list[tuple[Any, float]], np.ndarray]:
+    """:func:`choose`'s answer from segment database ``db`` and the (steps, C) renormalised scores it picked from
+    (:func:`dme.segmentation.scoring.step_probabilities`); a cluster chosen for the face it holds comes back with the
+    face's frame (:func:`dme.segmentation.scoring.framed_as_held_face`)."""
+    from dme.segmentation.scoring import framed_as_held_face, step_probabilities
+
+    tokens = [tokenize(t) for t in instructions]
+    p = step_probabilities(points, cands, tokens, db, origin, threads=threads)
+    best = p.argmax(axis=1)
+    framed = framed_as_held_face(cands, p, best.tolist(), tokens, db.config)
+    return [(c, float(p[k, b])) for k, (c, b) in enumerate(zip(framed, best.tolist(), strict=True))], p
+
+
+def candidate_index(cands: Sequence[Any], cand: Any) -> int:
+    """The position in ``cands`` of a candidate :func:`choose` returned (itself, or a copy re-framed on the face it
+    holds: the same point rows)."""
+    for i, c in enumerate(cands):
+        if c is cand or c.indices is cand.indices:
+            return i
+    raise ValueError("candidate_index: the candidate is not one of these")
 
 
 def part_frame_inputs(cand: Any, points: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

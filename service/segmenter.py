@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from dme.language import tokenize
 from index_builder import scene_path
 
 
@@ -40,16 +39,12 @@ def choose_with_alternatives(
 ) -> tuple[list[tuple[Any, float]], list[list[tuple[Any, float]]]]:
     """:func:`choose`'s answer and, per step, the ``top`` best other candidates with their scores, all from one
     ranking pass (:func:`dme.segmentation.scoring.step_probabilities`, which :func:`choose` picks from too)."""
-    from dme.segmentation.scoring import step_probabilities
-
     if artifact.segments is None:
         scene_path.choose(artifact, cands, points, origin, instructions)  # raises NoSegmentDatabaseError
-    tokens = [tokenize(t) for t in instructions]
-    p = step_probabilities(points, cands, tokens, artifact.segments, origin, threads=threads)
-    choices, runners_up = [], []
+    choices, p = scene_path.choose_with_probabilities(artifact.segments, cands, points, origin, instructions, threads)
+    runners_up = []
     for row in p:
         best = int(np.argmax(row))
-        choices.append((cands[best], float(row[best])))
         runners_up.append(
             [(cands[j], float(row[j])) for j in np.argsort(-row, kind="stable").tolist() if j != best][:top]
         )

@@ -48,7 +48,8 @@ multiplier, are ours (below).
   as many points) is that face with what stands out of it or around it — an open drawer's front with its box, a
   door with its handle — the whole part a joint moves, where the panel is only its front. For words that name a face
   the kind term scores every cluster 0; such a cluster then scores as the best face it holds times g (after every
-  other term, when that is more), g > 1 preferring the whole part to its front.
+  other term, when that is more), g > 1 preferring the whole part to its front. Chosen so, it keeps the face's
+  frame (:func:`framed_as_held_face`; the callers that map a trajectory onto it apply it).
 * the constants (k_p, β, a, w, λ, ratio) are not in the paper; ``build_segment_database(..., tune=tune_ranking_config)``
   chooses them by leave-objects-out on the training objects (:mod:`.tuning`); the defaults are the paper-like
   k_p = k_l = 5, β = 8, a = w = 1 with λ = 0.9, ratio = 0.3 (the value every split's tuning chose on the synthetic set).
@@ -65,7 +66,7 @@ Run the tests: ``pytest tests/segmentation/test_ranking.py``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import sparse
@@ -192,6 +193,35 @@ def held_face_scores(scores: np.ndarray, holdings: tuple[np.ndarray, np.ndarray]
     clusters, faces = holdings
     if clusters.size:
         np.maximum.at(out, clusters, out[faces] * float(config.face_cluster_gain))
+    return out
+
+
+def framed_as_held_face(
+    candidates: Sequence[object],
+    probs: np.ndarray,
+    chosen: Sequence[int],
+    steps_tokens: Sequence[Sequence[str]],
+    config: RankingConfig,
+) -> list[object]:
+    """Per step, the chosen candidate — or, when it is a cluster holding a face (:func:`face_holdings`) and the step's
+    words name a face, a copy of it with the frame and body normal of the held face that scores best in that step
+    (``probs``: :func:`step_probabilities`): the part a joint moves, with the frame of its front. A cluster's own
+    frame stands on the body points around it, which for an open drawer's box are the drawer's insides; the face's
+    sits on the front, where the handle is."""
+    out: list[object] = [candidates[int(c)] for c in chosen]
+    if config.face_cluster_gain <= 0:
+        return out
+    holdings: tuple[np.ndarray, np.ndarray] | None = None
+    for k, (c, tokens) in enumerate(zip(chosen, steps_tokens, strict=True)):
+        cand = candidates[int(c)]
+        if getattr(cand, "panel", False) or part_kind(tokens) != "face":
+            continue
+        if holdings is None:
+            holdings = face_holdings(candidates)
+        faces = holdings[1][holdings[0] == int(c)]
+        if faces.size:
+            face = candidates[int(faces[np.argmax(probs[k, faces])])]
+            out[k] = replace(cand, frame=face.frame, body_normal=face.body_normal)  # type: ignore[attr-defined]
     return out
 
 

@@ -22,6 +22,7 @@ from dme.segmentation.scoring import (
     candidate_overlaps,
     choose_parts_for_manual,
     face_holdings,
+    framed_as_held_face,
     held_face_scores,
     overlap_support,
     rank_candidates,
@@ -274,3 +275,31 @@ def test_an_open_drawer_with_its_box_beats_its_front(
         score_candidates(sc.points, cands, feature, on_db, sc.sensor_origin).score,
         score_candidates(sc.points, cands, feature, off_db, sc.sensor_origin).score,
     )
+
+
+def test_a_cluster_chosen_for_its_face_keeps_the_face_frame(
+    train_and_test: tuple[SceneSegmentation, SceneSegmentation],
+) -> None:
+    """Chosen for the face it holds, the cluster comes back with that face's frame and body normal and its own point
+    rows; chosen for words naming a feature, or with the term off, it is returned as it is."""
+    train, test = train_and_test
+    db = _database(train)
+    sc = test.scene
+    front = next(i for i, c in enumerate(test.candidates) if len(c) > 200)
+    rows = test.candidates[front].indices
+    box = np.union1d(rows, np.setdiff1d(np.arange(len(sc.points)), rows)[: len(rows)])
+    frame = np.eye(4)
+    frame[:3, 3] = sc.points[rows].mean(axis=0)
+    panel = replace(test.candidates[front], panel=True, body_normal=np.array([0.0, -1.0, 0.0]), frame=frame)
+    cluster = replace(test.candidates[front], indices=box, points=sc.points[box], panel=False)
+    cands = [panel, cluster]
+    words = [tokenize("open the drawer"), tokenize("pull the handle")]
+    p = step_probabilities(sc.points, cands, words, db, sc.sensor_origin)
+    assert int(np.argmax(p[0])) == 1  # the drawer with its box
+    got = framed_as_held_face(cands, p, [1, 1], words, db.config)
+    np.testing.assert_array_equal(got[0].frame, panel.frame)
+    np.testing.assert_array_equal(got[0].body_normal, panel.body_normal)
+    assert got[0].indices is cluster.indices and got[0] is not cluster
+    assert got[1] is cluster  # a feature named: the cluster's own frame
+    off = replace(db.config, face_cluster_gain=0.0)
+    assert framed_as_held_face(cands, p, [1, 1], words, off)[0] is cluster
