@@ -8,7 +8,8 @@ both call these functions, so the evaluation's numbers are the service's::
     (cand, score), = choose(artifact, cands, points, origin, ["pull the handle"])
     part_pts, others, origin_part = part_frame_inputs(cand, points, origin)
     scores, ids = retrieve_numpy(artifact, part_pts, "pull the handle", 1, others, origin_part)
-    reg = refine_frame(artifact, artifact.library.row_of[int(ids[0])], cand, points, "icp")
+    row = artifact.library.row_of[int(ids[0])]
+    reg = refine_frame(artifact, row, cand, points, "icp")
     reg.transform, reg.fitness, reg.rmse   # the frame mapping the retrieved part-frame trajectory into the scene
     traj, fit = fitted_trajectory(artifact, row, cand, points, reg.transform, GraspFitConfig())  # to the segment
     transform(traj, reg.transform)          # the trajectory to execute, scene frame
