@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import orjson
 from scipy.spatial.transform import Rotation
 
 from dme.data.types import Gripper, Trajectory
@@ -35,7 +34,7 @@ from dme.geometry.grasp_fit import GraspFitConfig, GraspFitInfo
 from dme.trajectory import transform
 from index_builder.artifact import Artifact
 from index_builder.scene_path import fitted_trajectory, refine_frame
-from service.frames import SensorFrame, time_from_start
+from service.frames import SensorFrame
 
 
 @dataclass(frozen=True)
@@ -96,17 +95,13 @@ def annotate(
 ) -> None:
     """Add ``transform``, ``fit``, ``approach`` and ``grasp_fit`` to each hit; refined hits get their scene
     waypoints anew from ``cache`` (:class:`service.pipeline.HitCache`), fitted ones both waypoint lists."""
-    from service.pipeline import waypoints_json
-
     lib = artifact.library
     for hit, hf in zip(hits, frames, strict=True):
         row, reg = lib.row_of[int(hit["id"])], hf.registration
         frame_out = sensor.frame_out(reg.transform)
         if hf.grasp_fit.changed:
-            times = time_from_start(hf.trajectory, cache.speed)
-            hit["waypoints_part"] = orjson.Fragment(orjson.dumps(waypoints_json(hf.trajectory, times)))
-            scene = transform(hf.trajectory, frame_out)
-            hit["waypoints_scene"] = orjson.Fragment(orjson.dumps(waypoints_json(scene, times)))
+            hit["waypoints_part"] = cache.trajectory_waypoints(hf.trajectory)
+            hit["waypoints_scene"] = cache.trajectory_waypoints(transform(hf.trajectory, frame_out))
         elif reg.refined:
             hit["waypoints_scene"] = cache.scene_waypoints(row, frame_out)
         hit["transform"] = frame_out.tolist()

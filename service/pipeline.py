@@ -98,6 +98,11 @@ class HitCache:
             self.part[row] = hit
         return hit
 
+    def trajectory_waypoints(self, traj: Trajectory) -> orjson.Fragment:
+        """The waypoints JSON of a trajectory that is not the library's as stored (one fitted to the observed part,
+        :mod:`service.execution`), timed by its own moves; not kept."""
+        return orjson.Fragment(orjson.dumps(waypoints_json(traj, time_from_start(traj, self.speed))))
+
     def scene_waypoints(self, row: int, frame: np.ndarray) -> orjson.Fragment:
         key = (row, np.ascontiguousarray(frame, np.float64).tobytes())
         hit = self.scene.get(key)
