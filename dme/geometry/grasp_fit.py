@@ -101,7 +101,7 @@ def align_turn(traj: Trajectory) -> tuple[Trajectory, float] | None:
     P = np.asarray(traj.positions, np.float64).copy()
     rot = Rotation.from_quat(np.asarray(traj.orientations, np.float64))
     q = rot.as_quat()
-    theta = twist_angles(rot[i0 : i1 + 1] * rot[i0].inv())
+    theta = np.unwrap(twist_angles(rot[i0 : i1 + 1] * rot[i0].inv()))  # a turn past 180° keeps counting
     turns = Rotation.from_rotvec(np.outer(theta, [0.0, 0.0, 1.0]))
     new_rot = turns * rot[i0]
     new_pos = turns.apply(np.tile(P[i0], (len(theta), 1)))

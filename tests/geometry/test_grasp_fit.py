@@ -128,3 +128,11 @@ def test_a_turn_is_aligned_and_lowered_together() -> None:
     np.testing.assert_allclose(out.positions, aligned.positions - [0, 0, info.lowered_m])
     off, _ = fit_to_part(traj, knob, config=GraspFitConfig(align_turns=False, grasp_depth=0))
     assert off is traj
+
+
+def test_a_turn_past_half_a_revolution_reports_its_whole_twist() -> None:
+    traj = _knob_turn(0.0, 270.0)  # six held steps of 45° about the normal
+    aligned, twist = align_turn(traj)
+    assert twist == pytest.approx(270.0)
+    r = Rotation.from_quat(aligned.orientations).as_matrix()  # already about z: the orientations are kept
+    np.testing.assert_allclose(r, Rotation.from_quat(traj.orientations).as_matrix(), atol=1e-12)
