@@ -156,6 +156,19 @@ def _pressed(traj: Trajectory) -> float | None:
     return float(z[j]) if pressed else None
 
 
+def phase_turn(traj: Trajectory, i0: int, i1: int) -> float | None:
+    """The z component (radians, part frame; negative: clockwise seen from outside) of the tool's largest rotation
+    since waypoint ``i0`` within ``i0..i1``, when that rotation is a turn — at least ``TURN_DEG`` about an axis within
+    45° of the normal (step 2 of the module docstring); None otherwise."""
+    R = Rotation.from_quat(traj.orientations[i0 : i1 + 1])
+    rots = (R * R[0].inv()).as_rotvec()  # rotation since the phase started, part frame
+    angles = np.linalg.norm(rots, axis=1)
+    j = int(np.argmax(angles))
+    if np.degrees(angles[j]) >= TURN_DEG and abs(rots[j, 2]) / angles[j] >= TURN_AXIS_COS:
+        return float(rots[j, 2])
+    return None
+
+
 def motion_kind(
     trajectory: Trajectory, part_frame: np.ndarray, up: Sequence[float] | np.ndarray = (0.0, 0.0, 1.0)
 ) -> str:
@@ -173,12 +186,9 @@ def motion_kind(
     if bottom is not None:
         return "push" if bottom < -PUSH_DEPTH else "press"
     i0, i1 = contact_phase(traj)
-    R = Rotation.from_quat(traj.orientations[i0 : i1 + 1])
-    rots = (R * R[0].inv()).as_rotvec()  # rotation since the phase started, part frame
-    angles = np.linalg.norm(rots, axis=1)
-    j = int(np.argmax(angles))
-    if np.degrees(angles[j]) >= TURN_DEG and abs(rots[j, 2]) / angles[j] >= TURN_AXIS_COS:
-        return "turn_cw" if rots[j, 2] < 0 else "turn_ccw"
+    turned = phase_turn(traj, i0, i1)
+    if turned is not None:
+        return "turn_cw" if turned < 0 else "turn_ccw"
     P = traj.positions[i0 : i1 + 1]
     reach = np.linalg.norm(P - P[0], axis=1)
     if float(reach.max()) < MIN_MOVE:

@@ -40,7 +40,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dme.data.types import Gripper, Trajectory
-from dme.motion import TURN_AXIS_COS, TURN_DEG, contact_phase
+from dme.motion import contact_phase, phase_turn
 
 
 @dataclass(frozen=True)
@@ -73,15 +73,7 @@ def turn_phase(traj: Trajectory) -> tuple[int, int] | None:
     """(first, last) waypoint of the contact phase when it is a turn about the part's normal (the test of
     :func:`dme.motion.motion_kind`), else None; part frame."""
     i0, i1 = contact_phase(traj)
-    if i1 <= i0:
-        return None
-    rot = Rotation.from_quat(np.asarray(traj.orientations[i0 : i1 + 1], np.float64))
-    rv = (rot * rot[0].inv()).as_rotvec()
-    angles = np.linalg.norm(rv, axis=1)
-    j = int(np.argmax(angles))
-    if np.degrees(angles[j]) >= TURN_DEG and abs(rv[j, 2]) / angles[j] >= TURN_AXIS_COS:
-        return i0, i1
-    return None
+    return None if phase_turn(traj, i0, i1) is None else (i0, i1)
 
 
 def twist_angles(relative: Rotation) -> np.ndarray:
